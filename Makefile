@@ -1,0 +1,48 @@
+# ris_thz — common tasks. `make train` and `make test` are all a new user needs.
+PYTHON ?= python3
+VENV   ?= .venv
+PY     := $(VENV)/bin/python
+EXTRAS ?= dev,itu,launchers,tensorboard
+# Everything the project writes lands below runs/ (wandb offline files and caches included).
+export WANDB_DIR        ?= $(CURDIR)/runs/wandb
+export WANDB_CACHE_DIR  ?= $(CURDIR)/runs/.cache/wandb
+export WANDB_CONFIG_DIR ?= $(CURDIR)/runs/.cache/wandb-config
+export MPLCONFIGDIR     ?= $(CURDIR)/runs/.cache/matplotlib
+export WANDB_MODE       ?= offline
+
+.PHONY: install test train bench bench-gpu evaluate figures scenario-plot dashboard clean
+
+$(VENV)/.installed: pyproject.toml constraints-cpu.txt
+	$(PYTHON) -m venv $(VENV)
+	$(PY) -m pip install --quiet --upgrade pip
+	$(PY) -m pip install --quiet -c constraints-cpu.txt -e ".[$(EXTRAS)]"
+	touch $@
+
+install: $(VENV)/.installed  ## create .venv with the CPU torch pin
+
+test: $(VENV)/.installed  ## run the test suite (wandb disabled)
+	WANDB_MODE=disabled $(PY) -m pytest tests
+
+train: $(VENV)/.installed  ## default training job (quick budget); override with ARGS="hop=2 users=32"
+	$(PY) -m ris_thz.train $(ARGS)
+
+evaluate: $(VENV)/.installed  ## classical schemes on held-out channels; ARGS="schemes=[zf_no_ris,ao]"
+	$(PY) -m ris_thz.evaluate $(ARGS)
+
+bench: $(VENV)/.installed  ## throughput and quality tables (CPU)
+	$(PY) -m benchmarks $(ARGS)
+
+bench-gpu: $(VENV)/.installed  ## short GPU timing script (needs a CUDA torch and a GPU)
+	$(PY) -m benchmarks.gpu $(ARGS)
+
+figures: $(VENV)/.installed  ## the paper's six figures at quick scale, PNG + CSV + REPORT.md
+	$(PY) -m ris_thz.figures $(ARGS)
+
+scenario-plot: $(VENV)/.installed  ## top view of a scenario as PNG
+	$(PY) -m ris_thz.channel.plot $(ARGS)
+
+dashboard: $(VENV)/.installed  ## TensorBoard over runs/ on http://localhost:6006
+	$(VENV)/bin/tensorboard --logdir runs --host 127.0.0.1 --port 6006
+
+clean:
+	rm -rf $(VENV) .pytest_cache

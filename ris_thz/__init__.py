@@ -1,0 +1,3 @@
+"""ris_thz: DRL-based hybrid beamforming for multi-hop RIS-assisted THz networks."""
+
+__version__ = "0.1.0"

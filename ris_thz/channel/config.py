@@ -1,0 +1,54 @@
+"""Scenario schema: geometry, element model, blockage, fading and absorption (one dataclass, Hydra group
+``scenario``). Top-level short keys (``hop``, ``users``, ``antennas``, ``ris_elements``, ``tx_power_w``,
+``rician_k``, ``distance``) are interpolated into it by the YAML presets in ``conf/scenario/``."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Optional
+
+
+@dataclass
+class AbsorptionConfig:
+    """Molecular absorption kappa(f) (paper's alpha_molec, eq. modelthz3)."""
+
+    model: str = "kokkoniemi"  # kokkoniemi (100-450 GHz) | itu_p676 (needs the `itu` extra) | none
+    temperature_k: float = 296.0
+    relative_humidity: float = 50.0  # percent
+    pressure_hpa: float = 1013.25
+
+
+@dataclass
+class ScenarioConfig:
+    """One channel distribution. Units: Hz, m, W, dB as the names say."""
+
+    name: str = "paper"
+    kind: str = "geometric"  # geometric (THz physics) | iid (unit path loss, CN(0,1) links, given SNR)
+    num_hops: int = 2  # I (0 = no RIS)
+    users: int = 4  # K
+    antennas: int = 8  # M
+    ris_elements: int = 64  # N_i (the same for every RIS)
+    ris_rows: Optional[int] = None  # UPA rows; None -> the most square factorisation of N_i (8 x 8, 8 x 16)
+    tx_power_w: float = 10.0  # P_t
+    snr_db: float = 30.0  # iid only: P_t / sigma^2 (sigma^2 = 1)
+    frequency_hz: float = 120e9
+    bandwidth_hz: float = 12e9
+    noise_psd_dbm_hz: float = -174.0
+    noise_figure_db: float = 0.0  # not given by the paper
+    distance_m: float = 10.0  # d: BS -> user-cluster distance (the figures' "transmission distance")
+    element_spacing_wl: float = 2.0  # in wavelengths, BS ULA and RIS UPA (paper: 2 lambda)
+    element_model: str = "isotropic"  # isotropic (paper's per-hop Friis) | aperture | cos_q
+    cos_q_exponent: float = 3.0  # cos_q only: element gain 2(2q+1) cos^q (Tang et al.)
+    placement: str = "chain"  # chain (RISs along BS -> users) | random_disk
+    disk_diameter_m: float = 100.0  # random_disk only
+    ris_offset_m: float = 2.0  # chain: lateral offset of the RISs from the BS-user line
+    user_spread_m: float = 1.0  # users uniform in a disk of this radius around the user centre
+    direct_blockage_db: float = 0.0  # extra attenuation of the direct BS-user link
+    blockage_probability: float = 0.0  # probability that a user's direct link is blocked entirely
+    rician_k_h: float = 1.0  # K_H (eq. sys_11)
+    rician_k_g: float = 1.0  # K_g
+    rician_k_w: float = 1.0  # K_w
+    small_scale: str = "rician"  # rician (eq. sys_11) | multiray (eqs. modelthz1, modelthz4-5)
+    wavefront: str = "spherical"  # spherical (exact per-element distances) | planar (far field)
+    absorption: AbsorptionConfig = field(default_factory=AbsorptionConfig)
+    dtype: str = "complex64"  # complex64 | complex128
