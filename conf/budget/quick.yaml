@@ -1,0 +1,8 @@
+# A few minutes on 2 CPU cores.
+name: quick
+episodes: 20
+episode_steps: 200
+init_random_frames: 1000
+eval_channels: 64
+eval_refine_steps: 200
+checkpoint_interval: 1000

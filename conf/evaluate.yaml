@@ -1,0 +1,28 @@
+# python -m ris_thz.evaluate scenario=paper hop=1 schemes=[zf_no_ris,method2,ao,rcg] distances=[5,10,15]
+defaults:
+  - evaluate_schema
+  - scenario: paper
+  - _self_
+
+hop: 1
+users: 4
+antennas: 8
+ris_elements: 64
+tx_power_w: 10.0
+rician_k: 1.0
+distance: 10.0
+seed: 1234        # held-out channel seed (training uses `seed`)
+device: cpu
+num_channels: 256
+
+hydra:
+  job:
+    chdir: false
+    config:
+      override_dirname:
+        exclude_keys: [resume, out_dir, checkpoint, device]
+  run:
+    dir: runs/evaluate/${now:%Y-%m-%d}/${now:%H-%M-%S}_${hydra.job.override_dirname}
+  sweep:
+    dir: runs/multirun/evaluate/${now:%Y-%m-%d}/${now:%H-%M-%S}
+    subdir: ${hydra.job.num}_${hydra.job.override_dirname}

@@ -1,0 +1,35 @@
+# python -m ris_thz.train [hop=2 users=32 ...]   — defaults below, short keys are the paper's symbols.
+defaults:
+  - train_schema
+  - scenario: paper
+  - env: default
+  - agent: ddpg
+  - network: paper
+  - budget: quick
+  - logger: csv
+  - _self_
+
+hop: 2            # I
+users: 4          # K
+antennas: 8       # M
+ris_elements: 64  # N_i
+tx_power_w: 10.0  # P_t [W]
+rician_k: 1.0     # K_H = K_g = K_w
+distance: 10.0    # d [m]
+lr: 1.0e-3        # mu_a = mu_c
+seed: 0
+device: cpu
+mode: heldout
+num_envs: 64
+
+hydra:
+  job:
+    chdir: false
+    config:
+      override_dirname:
+        exclude_keys: [resume, out_dir, checkpoint, device]
+  run:
+    dir: runs/${now:%Y-%m-%d}/${now:%H-%M-%S}_${hydra.job.override_dirname}
+  sweep:
+    dir: runs/multirun/${now:%Y-%m-%d}/${now:%H-%M-%S}
+    subdir: ${hydra.job.num}_${hydra.job.override_dirname}

@@ -1,0 +1,79 @@
+"""Schemas of the Hydra groups ``agent``, ``network`` and ``budget`` (one dataclass per component).
+
+Step vocabulary used everywhere in training: one *env step* advances all ``num_envs`` batched environments
+once (``num_envs`` frames); an *update* is one gradient step of critic and actor on a minibatch of ``W``
+transitions. The paper's Algorithm 1 has one environment and one update per env step.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any, Optional
+
+
+@dataclass
+class NetworkConfig:
+    """Actor / critic widths (paper Section IV.A: FC input layer, two hidden layers, output).
+
+    Layout of both networks: ``Linear(in, h1) -> act -> [BatchNorm(h1)] -> Linear(h1, h2) -> act -> Linear(h2, out)``,
+    i.e. batch norm sits between the two hidden layers. The actor uses ReLU, the critic ``critic_activation``
+    (tanh in the paper, "to have negative inputs"). Inputs are whitened with per-feature statistics of the first
+    collected batch (paper: "the input state needs the whitening process"), stored in the checkpoint.
+    """
+
+    name: str = "paper"
+    actor_hidden: list[int] = field(default_factory=lambda: [512, 512])
+    critic_hidden: list[int] = field(default_factory=lambda: [512, 512])
+    batch_norm: bool = True  # between the two hidden layers (paper)
+    actor_activation: str = "relu"  # relu | tanh | elu
+    critic_activation: str = "tanh"  # paper: tanh in the critic
+    actor_output: str = "tanh"  # tanh (bounded reals, the env projects) | linear (unbounded reals)
+    whiten_inputs: bool = True
+
+
+@dataclass
+class AgentConfig:
+    """DDPG hyper-parameters (paper Table I). ``actor_lr``/``critic_lr`` default to the top-level ``lr``.
+
+    ``lr_decay_mode`` interprets the paper's mu^(t) = lambda mu^(t-1) with lambda = 0.005, which taken
+    literally makes the learning rate vanish after one step:
+      * ``per_step``     mu <- (1 - lambda) mu after every update,
+      * ``per_episode``  mu <- (1 - lambda) mu after every episode (T env steps),
+      * ``weight_decay`` constant mu, Adam weight decay lambda (L2 on the weights),
+      * ``none``         constant mu.
+    """
+
+    name: str = "ddpg"
+    gamma: float = 0.0  # beta in the paper (0.99); 0 treats the task as the contextual bandit it is
+    actor_lr: float = 1e-3  # mu_a
+    critic_lr: float = 1e-3  # mu_c
+    tau: float = 1e-3  # tau_a = tau_c (Table I uses the same value; one SoftUpdate)
+    lr_decay: float = 0.005  # lambda_a = lambda_c
+    lr_decay_mode: str = "per_episode"  # per_episode | per_step | weight_decay | none
+    min_lr: float = 1e-5  # floor for the decayed learning rates
+    buffer_size: int = 100_000  # D (transitions)
+    batch_size: int = 16  # W
+    target_update_interval: int = 1  # U (updates between soft target updates)
+    updates_per_batch: int = 1  # gradient updates per collected env step (all num_envs frames)
+    exploration: str = "gaussian"  # gaussian | ou
+    exploration_sigma_init: float = 0.2
+    exploration_sigma_end: float = 0.01
+    exploration_annealing_frames: int = 100_000  # frames (env steps x num_envs)
+    grad_clip: float = 0.0  # 0 = off; max global grad norm otherwise
+    reward_scale: float = 1.0  # the critic regresses reward_scale * r (metrics report raw sum rates)
+    env_overrides: dict[str, Any] = field(default_factory=dict)  # e.g. {action_mode: full} for the paper recipe
+
+
+@dataclass
+class BudgetConfig:
+    """How long to train and evaluate (presets: smoke, quick, paper). Steps are batched env steps."""
+
+    name: str = "quick"
+    episodes: int = 20  # Z
+    episode_steps: int = 200  # T (sets env.episode_steps)
+    init_random_frames: int = 1000  # uniform-random actions before the actor acts (frames)
+    eval_channels: int = 64  # held-out channel set size (and the online pool size)
+    eval_refine_steps: int = 200  # T at evaluation: policy steps from the initial action per channel
+    eval_seed_offset: int = 10_000  # held-out channels use seed + this (never the training stream)
+    checkpoint_interval: int = 1000  # env steps between checkpoints (and one at the end)
+    max_seconds: Optional[float] = None  # wall-clock cap on training (then evaluate and finish)

@@ -1,0 +1,44 @@
+import json
+import subprocess
+import sys
+
+import pytest
+from omegaconf import OmegaConf
+
+from ris_thz.rundir import atomic_path, clean_errors, prepare_run_dir, write_json_atomic, write_text_atomic
+
+
+def test_atomic_write_replaces_and_keeps_old_file_on_failure(tmp_path):
+    target = tmp_path / "results.json"
+    write_json_atomic(target, {"a": 1})
+    assert json.loads(target.read_text()) == {"a": 1}
+    with pytest.raises(RuntimeError):
+        with atomic_path(target) as tmp:
+            tmp.write_text("half-written")
+            raise RuntimeError("crash mid-write")
+    assert json.loads(target.read_text()) == {"a": 1}  # the old file survives
+    assert [p.name for p in tmp_path.iterdir()] == ["results.json"]  # no temp litter
+    write_text_atomic(target, "new")
+    assert target.read_text() == "new"
+
+
+def test_prepare_run_dir_stores_resolved_config_versions_and_commit(tmp_path):
+    cfg = OmegaConf.create({"hop": 2, "scenario": {"num_hops": "${hop}"}})
+    out = prepare_run_dir(tmp_path / "run", cfg)
+    saved = OmegaConf.load(out / "config.yaml")
+    assert saved.scenario.num_hops == 2  # resolved, not "${hop}"
+    info = json.loads((out / "run_info.json").read_text())
+    assert info["versions"]["torch"] and info["versions"]["ris_thz"]
+    assert info["git_commit"] != ""
+
+
+def test_clean_errors_one_line_exit_code(capsys):
+    @clean_errors
+    def bad():
+        raise ValueError("users: must be >= 1, got 0")
+
+    with pytest.raises(SystemExit) as exc:
+        bad()
+    assert exc.value.code == 2
+    err = capsys.readouterr().err
+    assert err.strip() == "error: users: must be >= 1, got 0"
