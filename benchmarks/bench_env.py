@@ -1,0 +1,81 @@
+"""Environment throughput: env steps/s of the full transform stack under a uniform random policy.
+
+    .venv/bin/python benchmarks/bench_env.py [--quick]
+
+One "env step" is one system (one of the B batched envs) advancing by one step, so steps/s = B x
+batched-steps/s. Channels are sampled only at reset (``static`` process), so the scenario barely matters;
+the iid scenario is used. Normalisation statistics are estimated once (not timed).
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import time
+from dataclasses import dataclass, field
+
+import torch
+
+from ris_thz.channel.config import ScenarioConfig
+from ris_thz.envs import EnvConfig, make_env
+
+CASES = [  # (M, K, N_i, I)
+    (8, 4, 64, 2),
+    (8, 32, 128, 2),
+]
+BATCHES = (1, 64, 1024)
+
+
+@dataclass
+class _Cfg:
+    scenario: ScenarioConfig = field(default_factory=ScenarioConfig)
+    env: EnvConfig = field(default_factory=EnvConfig)
+    seed: int = 0
+    device: str = "cpu"
+    num_envs: int = 1
+
+
+def steps_per_second(M: int, K: int, N: int, I: int, B: int, observation: str = "full",
+                     budget_s: float = 1.5, layout: str = "blocks") -> tuple[float, int]:
+    cfg = _Cfg(
+        scenario=ScenarioConfig(kind="iid", num_hops=I, users=K, antennas=M, ris_elements=N),
+        env=EnvConfig(episode_steps=10_000, init="random", observation=observation, norm_samples=64,
+                      layout=layout),
+    )
+    env = make_env(cfg, batch_size=B)
+    gen = torch.Generator().manual_seed(0)
+    shape = env.action_spec.shape
+    actions = [2 * torch.rand(shape, generator=gen) - 1 for _ in range(8)]
+    td = env.reset()
+    with torch.no_grad():
+        for i in range(3):  # warm-up
+            td = env.step_and_maybe_reset(td.set("action", actions[i % 8]))[1]
+        n, t0 = 0, time.perf_counter()
+        while time.perf_counter() - t0 < budget_s:
+            td = env.step_and_maybe_reset(td.set("action", actions[n % 8]))[1]
+            n += 1
+        dt = time.perf_counter() - t0
+    return n * B / dt, td["observation"].shape[-1]
+
+
+def main(argv=None) -> None:
+    parser = argparse.ArgumentParser(description=__doc__)
+    parser.add_argument("--quick", action="store_true", help="shorter timing windows")
+    parser.add_argument("--threads", type=int, default=1,
+                        help="torch intra-op threads (1: the env shares the CPU with a learner)")
+    args = parser.parse_args(argv)
+    torch.set_num_threads(args.threads)
+    budget = 0.4 if args.quick else 1.0
+    print(f"torch {torch.__version__}, threads {torch.get_num_threads()}, device cpu")
+    print(f"{'M':>3} {'K':>3} {'N_i':>4} {'I':>2} {'obs':>9} {'D_s':>7} {'B':>5} {'env steps/s':>12}")
+    for M, K, N, I in CASES:
+        for observation in ("full", "cascaded"):
+            for B in BATCHES:
+                sps, ds = steps_per_second(M, K, N, I, B, observation, budget)
+                print(f"{M:>3} {K:>3} {N:>4} {I:>2} {observation:>9} {ds:>7} {B:>5} {sps:>12,.0f}", flush=True)
+    print(f"target: >= 50,000 env steps/s at B=1024 for (M=8, K=4, N_i=64, I=2, full); "
+          f"load average {os.getloadavg()[0]:.1f} on {os.cpu_count()} cores")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,93 @@
+"""Schema of the Hydra group ``env``: the DRL environment of paper Section IV.B (state, action, reward).
+
+Defaults live in ``conf/env/default.yaml``; every field is checked against the scenario when the environment
+is built (:func:`ris_thz.envs.validate_env_config`), and an impossible combination raises a ``ValueError``
+that names the offending keys (``env.init``, ``users``, ...).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Optional
+
+ACTION_MODES = ("full", "phases")
+PHASES_PRECODERS = ("zf_wf", "zf", "rzf", "mrt", "wmmse", "method1", "method2")
+INITS = ("random", "method1", "method2")
+CHANNEL_PROCESSES = ("static", "gauss_markov")
+NORMALIZATIONS = ("observation_norm", "vecnorm", "none")
+OBSERVATIONS = ("full", "cascaded")
+LAYOUTS = ("blocks", "interleaved")
+DTYPES = ("float32", "float64")
+
+
+@dataclass
+class EnvConfig:
+    """One DRL environment (batched over ``num_envs`` channel realisations).
+
+    Attributes:
+        episode_steps: T, steps per episode (paper Table I: 20000; truncated at T, never terminated).
+        action_mode: ``full`` -- the agent outputs F and every Phi_i, D_a = 2MK + 2 sum_i N_i (IV.B.2);
+            ``phases`` -- the agent outputs the Phi_i only (D_a = 2 sum_i N_i) and F is the closed-form
+            ``phases_precoder`` on the resulting composite channel (a common, easier variant; not the paper's).
+        phases_precoder: precoder used in ``phases`` mode: zf_wf (ZF + water-filling, K <= M) | zf (K <= M) |
+            rzf | mrt | wmmse | method1 | method2 (the last three through ``ris_thz.beamforming.solve``).
+        init: initial action a^(0) at reset (IV.C): random | method1 (SVD null space, K <= M) | method2
+            (max-min SINR).
+        reward_penalty: lambda >= 0 of the beam-direction change penalty (IV.B.3):
+            r_t = C(F_t, Phi_t) - lambda * (||F_t - F_{t-1}||_F^2 / P_t + sum_i ||theta_i,t - theta_i,t-1||^2 / N_i)
+            (each term is dimensionless and lies in [0, 4]). 0 = the paper's simulations (pure sum rate).
+        channel_process: ``static`` -- channels fixed within an episode and redrawn at reset (the paper's
+            Algorithm 1); ``gauss_markov`` -- H_t = rho H_{t-1} + sqrt(1 - rho^2) X_t, X_t a fresh draw of the
+            scenario at every step (exactly stationary for zero-mean channels, e.g. ``kind=iid``).
+        correlation: rho of ``gauss_markov``, in [0, 1].
+        observation: ``full`` -- the paper's state (IV.B.1): F^(t-1), Phi_i^(t-1), H_i, g_k and the direct w_k;
+            ``cascaded`` -- a compact sufficient statistic: F^(t-1), Phi_i^(t-1), w, the composite channel
+            h_eff at Phi^(t-1), and per hop i the user-side L_i [K, N_i] and BS-side R_i [N_i, M] factors with
+            h_eff = L_i diag(theta_i) R_i + (terms without theta_i). Size O(sum_i N_i (K + M)) instead of
+            O(sum_i N_i N_{i-1}); costs two extra chains of matrix products per step.
+        normalization: whitening of the flat observation (IV.A, critic input): ``observation_norm`` --
+            per-feature loc/scale estimated once from ``norm_samples`` seeded channels (stored in the
+            transform's state_dict and, if ``norm_stats_path`` is set, in that file); ``vecnorm`` -- running
+            statistics (VecNormV2, decay ``vecnorm_decay``); ``none``.
+        norm_samples: channel draws used to estimate the ObservationNorm statistics.
+        norm_seed: seed of those draws; None -> top-level ``seed`` + 7919 (a stream separate from training).
+        norm_stats_path: optional .pt file: loaded when it exists, written after estimation otherwise.
+        vecnorm_decay: decay of VecNormV2's running moments.
+        layout: order of the real features of a complex tensor: ``blocks`` -- [Re(vec z), Im(vec z)]
+            (the paper's two input ports) | ``interleaved`` -- [Re z_1, Im z_1, Re z_2, ...] (a free view).
+            The same layout is used for the action vector.
+        residual: if True the action is a correction of the previous feasible action,
+            F_t = Proj_P(F_{t-1} / sqrt(P_t) + residual_scale * A_F), theta_t = Proj_1(theta_{t-1} +
+            residual_scale * A_theta); makes "keep the current beam" the zero action.
+        residual_scale: alpha of the residual update.
+        keep_state: keep the raw structured state (("channels", ...), ("prev_action", ...)) in the
+            transformed env's output (needed to recompute rewards offline; doubles replay memory).
+        check_actions: raise ValueError on NaN/inf actions (one host sync per step; disable on GPU for speed,
+            non-finite entries are then replaced by 0 before the projection).
+        fused_features: build ``observation`` with the one-pass :class:`~ris_thz.envs.transforms.FlatObservation`
+            (caches the static channel features between resets); False -> the reference stack
+            ComplexSplit -> CatTensors -> ObservationNorm (identical values, ~4 extra passes per step).
+        dtype: real dtype of specs, actions and observations (the simulator runs in the scenario's complex
+            dtype).
+    """
+
+    episode_steps: int = 200
+    action_mode: str = "full"
+    phases_precoder: str = "zf_wf"
+    init: str = "random"
+    reward_penalty: float = 0.0
+    channel_process: str = "static"
+    correlation: float = 0.99
+    observation: str = "full"
+    normalization: str = "observation_norm"
+    norm_samples: int = 1024
+    norm_seed: Optional[int] = None
+    norm_stats_path: Optional[str] = None
+    vecnorm_decay: float = 0.999
+    layout: str = "blocks"
+    residual: bool = False
+    residual_scale: float = 0.1
+    keep_state: bool = False
+    check_actions: bool = True
+    fused_features: bool = True
+    dtype: str = "float32"

@@ -1,0 +1,124 @@
+"""Builders: ``make_env(cfg)`` (heldout: fresh channels at each reset) and ``make_env(cfg, channels=pool)``
+(online: the env serves a fixed channel set)."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import torch
+from omegaconf import DictConfig, OmegaConf
+from torchrl.envs import TransformedEnv
+
+from ..channel import Channels, sample_iid_channels
+from .config import EnvConfig
+from .ris_env import PoolSource, RISEnv, ScenarioSource
+from .transforms import build_transforms, load_or_estimate_stats
+
+NORM_SEED_OFFSET = 7919
+
+
+def _as_obj(node, cls):
+    """A ``cls`` dataclass instance from a dataclass / OmegaConf node / dict (unknown keys are rejected)."""
+    if isinstance(node, cls):
+        return node
+    if dataclasses.is_dataclass(node):
+        node = OmegaConf.structured(node)
+    return OmegaConf.to_object(OmegaConf.merge(OmegaConf.structured(cls), node))
+
+
+def _get(cfg, key, default=None):
+    try:
+        value = cfg[key] if isinstance(cfg, (dict, DictConfig)) else getattr(cfg, key)
+    except (KeyError, AttributeError):
+        return default
+    return default if value is None else value
+
+
+def scenario_power(scenario) -> float:
+    """P_t in W: ``ris_thz.channel.tx_power_w`` (iid: the SNR with sigma^2 = 1)."""
+    try:
+        from ..channel import tx_power_w  # type: ignore[attr-defined]
+    except ImportError:
+        tx_power_w = None
+    if tx_power_w is not None:
+        return float(tx_power_w(scenario))
+    return 10 ** (float(scenario.snr_db) / 10) if scenario.kind == "iid" else float(scenario.tx_power_w)
+
+
+def scenario_sampler(scenario, device):
+    """``sample(n, generator) -> Channels`` for a ScenarioConfig (``ris_thz.channel.sample_channels``)."""
+    try:
+        from ..channel import sample_channels  # type: ignore[attr-defined]
+    except ImportError:
+        sample_channels = None
+    if sample_channels is not None:
+        return lambda n, gen: sample_channels(scenario, n, generator=gen, device=device)
+    if scenario.kind != "iid":
+        raise ValueError(f"scenario.kind={scenario.kind!r} needs ris_thz.channel.sample_channels (not available yet)")
+    dtype = getattr(torch, scenario.dtype)
+    return lambda n, gen: sample_iid_channels(
+        n, antennas=scenario.antennas, users=scenario.users, ris_elements=[scenario.ris_elements] * scenario.num_hops,
+        generator=gen, device=device, dtype=dtype, noise_power=1.0)
+
+
+def make_base_env(scenario=None, env_cfg: EnvConfig | None = None, *, batch_size: int, seed: int = 0,
+                  device=None, channels: Channels | None = None, power: float | None = None) -> RISEnv:
+    """The untransformed :class:`RISEnv` from a scenario (fresh channels) or a fixed ``channels`` pool."""
+    from ..channel.config import ScenarioConfig
+
+    env_cfg = _as_obj(env_cfg if env_cfg is not None else EnvConfig(), EnvConfig)
+    device = torch.device(device or "cpu")
+    if channels is not None:
+        if power is None:
+            if scenario is None:
+                raise ValueError("power: required with a channel pool when no scenario is given")
+            power = scenario_power(_as_obj(scenario, ScenarioConfig))
+        channels = channels.to(device)
+        source = PoolSource(channels, power, batch_size)
+        cdtype, bw = channels.dtype, float(_get(scenario, "bandwidth_hz", 12e9)) if scenario is not None else 12e9
+    else:
+        scenario = _as_obj(scenario, ScenarioConfig)
+        source = ScenarioSource(scenario_sampler(scenario, device), scenario.antennas, scenario.users,
+                                [scenario.ris_elements] * scenario.num_hops,
+                                scenario_power(scenario) if power is None else power)
+        cdtype, bw = getattr(torch, scenario.dtype), scenario.bandwidth_hz
+    return RISEnv(source, env_cfg, batch_size=batch_size, bandwidth_hz=bw, seed=seed, device=device,
+                  channel_dtype=cdtype)
+
+
+def make_env(cfg, batch_size: int | None = None, device=None, *, channels: Channels | None = None,
+             stats: dict | None = None) -> TransformedEnv:
+    """RISEnv + observation pipeline from the composed top-level config.
+
+    Args:
+        cfg: object with ``scenario`` (ScenarioConfig), ``env`` (EnvConfig), ``seed``, ``device`` and
+            ``num_envs`` (dataclass, OmegaConf node or dict).
+        batch_size: B (default ``cfg.num_envs``).
+        device: default ``cfg.device``.
+        channels: a fixed pool (``online`` mode); None -> fresh channels from the scenario at every reset.
+        stats: ObservationNorm ``{"loc", "scale"}`` to reuse (e.g. the training env's, for an eval env);
+            None -> ``env.norm_stats_path`` or estimated from ``norm_samples`` channels of the scenario
+            (seed ``env.norm_seed``, default ``seed + 7919``).
+
+    Returns:
+        ``TransformedEnv`` whose ``observation`` [B, D_s] is float32 and whose ``action`` is [B, D_a].
+    """
+    env_cfg = _as_obj(_get(cfg, "env", EnvConfig()), EnvConfig)
+    scenario = _get(cfg, "scenario")
+    seed = int(_get(cfg, "seed", 0))
+    device = device if device is not None else _get(cfg, "device", "cpu")
+    batch_size = int(batch_size if batch_size is not None else _get(cfg, "num_envs", 1))
+    base = make_base_env(scenario, env_cfg, batch_size=batch_size, seed=seed, device=device, channels=channels)
+    if env_cfg.normalization == "observation_norm" and stats is None:
+        norm_seed = env_cfg.norm_seed if env_cfg.norm_seed is not None else seed + NORM_SEED_OFFSET
+        if scenario is not None:
+            make_stats_env = lambda: make_base_env(scenario, env_cfg, batch_size=env_cfg.norm_samples,  # noqa: E731
+                                                   seed=norm_seed, device=device, power=base.power)
+        else:  # pool only: statistics of the pool itself
+            make_stats_env = lambda: make_base_env(None, env_cfg, batch_size=env_cfg.norm_samples,  # noqa: E731
+                                                   seed=norm_seed, device=device, channels=channels,
+                                                   power=base.power)
+        stats = load_or_estimate_stats(make_stats_env, env_cfg, norm_seed)
+    env = TransformedEnv(base, build_transforms(base, env_cfg, stats))
+    env.norm_stats = stats  # for checkpoints / eval envs
+    return env

@@ -1,0 +1,365 @@
+"""Batched TorchRL environment of the multi-hop RIS hybrid-beamforming problem (paper Section IV.B).
+
+One environment instance simulates ``B`` independent systems at once (``batch_size=[B]``). Each step:
+
+1. the raw action a_t [B, D_a] (IV.B.2) is decoded into complex F [B, M, K] and theta_i [B, N_i] with the
+   layout of :mod:`ris_thz.envs.layout` (D_a = 2MK + 2 sum_i N_i, or 2 sum_i N_i in ``phases`` mode);
+2. it is mapped to the closest feasible action: tr(F F^H) = P_t (:func:`ris_thz.system.normalize_power`)
+   and |theta_n| = 1 (:func:`ris_thz.system.project_unit_modulus`), constraint of eq. (BD_1);
+3. the reward is the sum rate C (eq. sys_6, bit/s/Hz) of the feasible action, minus the optional
+   direction-change penalty (IV.B.3);
+4. the next state (IV.B.1) is (F_t, Phi_t, channels), the channels being fixed within an episode
+   (``static``) or following a Gauss-Markov process.
+
+The simulator state is complex and lives in the environment (``self._H`` ...); the tensordict carries
+zero-copy float real views ``[..., 2]`` (TorchRL specs cannot be complex), so
+``torch.view_as_complex(td["channels", "H_1"])`` is the exact complex channel. Keys (I > 0):
+
+=============================  ======================  ==============================================
+key                            shape                   meaning
+=============================  ======================  ==============================================
+("channels", "H_i")            [B, N_i, N_{i-1}, 2]    hop i (N_0 = M), i = 1..I
+("channels", "g")              [B, K, N_I, 2]          last RIS -> users
+("channels", "w")              [B, K, M, 2]            direct BS -> users
+("channels", "noise_power")    [B]                     sigma_n^2 in W
+("prev_action", "F")           [B, M, K, 2]            feasible F of the last step (F^(t-1))
+("prev_action", "theta_i")     [B, N_i, 2]             feasible diag(Phi_i^(t-1))
+("cascaded", "h_eff")          [B, K, M, 2]            ``observation=cascaded`` only: composite channel
+("cascaded", "L_i"/"R_i")      [B, K, N_i, 2]/[B, N_i, M, 2]  per-hop factors, h_eff = L_i diag(theta_i) R_i + ...
+"sum_rate", "throughput"       [B]                     C in bit/s/Hz and C x bandwidth in bit/s
+"user_rates"                   [B, K]                  R_k in bit/s/Hz
+"direction_change"             [B]                     d_t of the penalty (0 at reset)
+"action"                       [B, D_a]                Bounded(-1, 1); any finite value is accepted
+"reward"                       [B, 1]                  C - lambda d_t
+"done"/"terminated"/"truncated" [B, 1]                 truncated at t = T, never terminated
+=============================  ======================  ==============================================
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+
+import torch
+from tensordict import TensorDict, TensorDictBase
+from torchrl.data import Bounded, Categorical, Composite, Unbounded
+from torchrl.envs import EnvBase
+
+from ..channel import Channels
+from ..system import cascaded_channel, normalize_power, project_unit_modulus, throughput_bps, user_rates
+from .config import EnvConfig
+from .layout import features_to_complex
+from .solvers import initial_action, precoder_for_phases, random_phases
+
+Tensor = torch.Tensor
+
+
+# ---- channel sources -------------------------------------------------------------------------------------
+class ScenarioSource:
+    """Fresh channels at every reset (``heldout``): ``sample(n, generator) -> Channels`` of n draws."""
+
+    def __init__(self, sample: Callable[[int, torch.Generator], Channels], antennas: int, users: int,
+                 ris_elements: list[int], power: float):
+        self.sample, self.power = sample, float(power)
+        self.antennas, self.users, self.ris_elements = antennas, users, list(ris_elements)
+        self.can_sample = True
+
+    def draw(self, env_ids: Tensor, generator: torch.Generator) -> Channels:
+        return self.sample(int(env_ids.numel()), generator)
+
+
+class PoolSource:
+    """A fixed channel set (``online``): env b serves pool[b], pool[b + B], ... at its successive resets
+    (modulo the pool size P). With P = B, env b always serves channel b (fixed evaluation channels)."""
+
+    def __init__(self, channels: Channels, power: float, batch_size: int):
+        self.pool, self.power = channels, float(power)
+        self.antennas, self.users = channels.num_antennas, channels.num_users
+        self.ris_elements = channels.ris_elements
+        self.batch_size = batch_size
+        self.can_sample = False
+        self.cursor = torch.arange(batch_size, device=channels.device)
+
+    def draw(self, env_ids: Tensor, generator: torch.Generator) -> Channels:
+        env_ids = env_ids.to(self.cursor.device)
+        idx = self.cursor[env_ids] % self.pool.batch_size
+        self.cursor[env_ids] += self.batch_size
+        return self.pool[idx]
+
+    def rewind(self) -> None:
+        self.cursor = torch.arange(self.batch_size, device=self.cursor.device)
+
+
+def validate_env_config(cfg: EnvConfig, *, antennas: int, users: int, num_hops: int,
+                        can_sample: bool = True) -> None:
+    """Reject impossible combinations with a message that names the keys."""
+    from .config import (ACTION_MODES, CHANNEL_PROCESSES, DTYPES, INITS, LAYOUTS, NORMALIZATIONS,
+                         OBSERVATIONS, PHASES_PRECODERS)
+
+    for key, value, allowed in (
+        ("action_mode", cfg.action_mode, ACTION_MODES), ("phases_precoder", cfg.phases_precoder, PHASES_PRECODERS),
+        ("init", cfg.init, INITS), ("channel_process", cfg.channel_process, CHANNEL_PROCESSES),
+        ("normalization", cfg.normalization, NORMALIZATIONS), ("observation", cfg.observation, OBSERVATIONS),
+        ("layout", cfg.layout, LAYOUTS), ("dtype", cfg.dtype, DTYPES),
+    ):
+        if value not in allowed:
+            raise ValueError(f"env.{key}: expected one of {list(allowed)}, got {value!r}")
+    if int(cfg.episode_steps) < 1:
+        raise ValueError(f"env.episode_steps: must be >= 1, got {cfg.episode_steps}")
+    if cfg.reward_penalty < 0:
+        raise ValueError(f"env.reward_penalty: must be >= 0, got {cfg.reward_penalty}")
+    if not 0.0 <= cfg.correlation <= 1.0:
+        raise ValueError(f"env.correlation: must lie in [0, 1], got {cfg.correlation}")
+    if cfg.init == "method1" and users > antennas:
+        raise ValueError(
+            f"env.init=method1 needs users <= antennas (SVD null space per user), got users K={users} > "
+            f"antennas M={antennas}; use env.init=method2 or random"
+        )
+    if cfg.action_mode == "phases":
+        if num_hops == 0:
+            raise ValueError("env.action_mode=phases needs at least one RIS (scenario.num_hops >= 1); "
+                             "with num_hops=0 use env.action_mode=full")
+        if cfg.phases_precoder in ("zf_wf", "zf", "method1") and users > antennas:
+            raise ValueError(
+                f"env.phases_precoder={cfg.phases_precoder} needs users <= antennas, got users K={users} > "
+                f"antennas M={antennas}; use env.phases_precoder=rzf, wmmse or method2"
+            )
+    if cfg.channel_process == "gauss_markov" and not can_sample:
+        raise ValueError("env.channel_process=gauss_markov needs a channel sampler (a scenario); a fixed "
+                         "channel pool (online mode) only supports env.channel_process=static")
+    if cfg.norm_samples < 2 and cfg.normalization == "observation_norm":
+        raise ValueError(f"env.norm_samples: must be >= 2 for env.normalization=observation_norm, "
+                         f"got {cfg.norm_samples}")
+
+
+class RISEnv(EnvBase):
+    """Batched multi-hop RIS beamforming environment (see the module docstring for keys and shapes).
+
+    Args:
+        source: :class:`ScenarioSource` (fresh channels at each reset) or :class:`PoolSource` (fixed set).
+        cfg: :class:`EnvConfig`.
+        batch_size: B, number of systems simulated at once.
+        bandwidth_hz: for the ``throughput`` entry (bit/s).
+        seed: seed of the environment's generator (channels, random initial actions).
+        device: torch device of every tensor.
+    """
+
+    batch_locked = True
+
+    def __init__(self, source, cfg: EnvConfig, *, batch_size: int, bandwidth_hz: float = 12e9,
+                 seed: int | None = 0, device=None, channel_dtype: torch.dtype = torch.complex64):
+        M, K, Ns = source.antennas, source.users, list(source.ris_elements)
+        validate_env_config(cfg, antennas=M, users=K, num_hops=len(Ns), can_sample=source.can_sample)
+        super().__init__(device=device, batch_size=torch.Size([int(batch_size)]))
+        self.cfg, self.source = cfg, source
+        self.M, self.K, self.Ns, self.I = M, K, Ns, len(Ns)
+        self.power, self.bandwidth_hz = float(source.power), float(bandwidth_hz)
+        self.cdtype = channel_dtype
+        self.rdtype = torch.empty((), dtype=channel_dtype).real.dtype
+        self.adtype = getattr(torch, cfg.dtype)
+        self.T = int(cfg.episode_steps)
+        self.full = cfg.action_mode == "full"
+        self.action_dim = (2 * M * K if self.full else 0) + 2 * sum(Ns)
+        self._rng = torch.Generator(device=self.device)
+        self._set_seed(0 if seed is None else seed)
+        self._H: list[Tensor] | None = None
+        self._make_specs()
+
+    # ---- specs -------------------------------------------------------------------------------------------
+    def _make_specs(self) -> None:
+        B, M, K, Ns, dev = self.batch_size[0], self.M, self.K, self.Ns, self.device
+
+        def u(*shape, dtype=None):
+            return Unbounded(shape=(B, *shape), dtype=dtype or self.rdtype, device=dev)
+
+        chans = {f"H_{i + 1}": u(n, prev, 2) for i, (n, prev) in enumerate(zip(Ns, [M] + Ns[:-1]))}
+        if self.I:
+            chans["g"] = u(K, Ns[-1], 2)
+        chans.update(w=u(K, M, 2), noise_power=u())
+        prev = {"F": u(M, K, 2)}
+        prev.update({f"theta_{i + 1}": u(n, 2) for i, n in enumerate(Ns)})
+        obs = {
+            "channels": Composite(chans, shape=(B,), device=dev),
+            "prev_action": Composite(prev, shape=(B,), device=dev),
+            "sum_rate": u(), "throughput": u(), "user_rates": u(K), "direction_change": u(),
+        }
+        if self.cfg.observation == "cascaded":
+            casc = {"h_eff": u(K, M, 2)}
+            for i, n in enumerate(Ns):
+                casc[f"L_{i + 1}"] = u(K, n, 2)
+                casc[f"R_{i + 1}"] = u(n, M, 2)
+            obs["cascaded"] = Composite(casc, shape=(B,), device=dev)
+        self.observation_spec = Composite(obs, shape=(B,), device=dev)
+        self.action_spec = Bounded(-1.0, 1.0, shape=(B, self.action_dim), dtype=self.adtype, device=dev)
+        self.reward_spec = Unbounded(shape=(B, 1), dtype=self.rdtype, device=dev)
+        flag = Categorical(2, shape=(B, 1), dtype=torch.bool, device=dev)
+        self.done_spec = Composite(done=flag, terminated=flag.clone(), truncated=flag.clone(), shape=(B,),
+                                   device=dev)
+
+    # ---- seeding -----------------------------------------------------------------------------------------
+    def _set_seed(self, seed: int | None) -> None:
+        if seed is None:
+            seed = int(torch.empty((), dtype=torch.int64).random_().item())
+        self._rng.manual_seed(int(seed))
+        if isinstance(self.source, PoolSource):
+            self.source.rewind()
+
+    # ---- action decoding / feasibility -------------------------------------------------------------------
+    def decode_action(self, action: Tensor) -> tuple[Tensor | None, list[Tensor]]:
+        """Raw reals [B, D_a] -> (F [B, M, K] or None in phases mode, [theta_i [B, N_i]]), not projected."""
+        layout, parts, offset = self.cfg.layout, [], 0
+        shapes = ([(self.M, self.K)] if self.full else []) + [(n,) for n in self.Ns]
+        for shape in shapes:
+            width = 2 * math.prod(shape)
+            parts.append(features_to_complex(action[..., offset:offset + width], shape, layout))
+            offset += width
+        return (parts[0] if self.full else None), (parts[1:] if self.full else parts)
+
+    def _feasible_precoder(self, F: Tensor) -> Tensor:
+        """tr(F F^H) = P_t; an all-zero F becomes the equal-power matrix (documented guard)."""
+        zero = F.abs().square().sum((-2, -1), keepdim=True) == 0
+        F = torch.where(zero, torch.ones_like(F), F)
+        return normalize_power(F, self.power)
+
+    def project(self, action: Tensor, F_prev: Tensor | None = None, theta_prev: list[Tensor] | None = None,
+                h: tuple | None = None) -> tuple[Tensor, list[Tensor], Tensor]:
+        """Feasible (F, [theta_i], h_eff) of a raw action for the current channels (or ``h`` = (H, g, w, noise))."""
+        H, g, w, noise = h if h is not None else (self._H, self._g, self._w, self._noise)
+        action = action.to(self.rdtype)
+        F_raw, theta_raw = self.decode_action(action)
+        if self.cfg.residual:
+            a = self.cfg.residual_scale
+            theta_raw = [tp + a * t for tp, t in zip(theta_prev, theta_raw)]
+            if F_raw is not None:
+                F_raw = F_prev / self.power ** 0.5 + a * F_raw
+        theta = [project_unit_modulus(t) for t in theta_raw]
+        h_eff = cascaded_channel(H, g, w, theta)
+        if self.full:
+            F = self._feasible_precoder(F_raw)
+        else:
+            F = precoder_for_phases(self.cfg.phases_precoder, h_eff, self.power, noise, self._rng)
+        return F, theta, h_eff
+
+    # ---- observation -------------------------------------------------------------------------------------
+    def _cascaded_factors(self, theta: list[Tensor]) -> tuple[list[Tensor], list[Tensor]]:
+        """L_i [B, K, N_i] and R_i [B, N_i, M] with h_eff = (L_i * theta_i) @ R_i + (w-only terms)."""
+        L, R = [None] * self.I, [None] * self.I
+        if self.I:
+            L[-1] = self._g
+            for i in range(self.I - 2, -1, -1):
+                L[i] = (L[i + 1] * theta[i + 1].unsqueeze(-2)) @ self._H[i + 1]
+            R[0] = self._H[0]
+            for i in range(1, self.I):
+                R[i] = self._H[i] @ (theta[i - 1].unsqueeze(-1) * R[i - 1])
+        return L, R
+
+    def _output(self, rates: Tensor, change: Tensor, h_eff: Tensor) -> TensorDict:
+        vr = torch.view_as_real
+        B, dev = self.batch_size, self.device
+        chans = {f"H_{i + 1}": vr(h) for i, h in enumerate(self._H)}
+        if self.I:
+            chans["g"] = vr(self._g)
+        chans.update(w=vr(self._w), noise_power=self._noise)
+        prev = {"F": vr(self._F)}
+        prev.update({f"theta_{i + 1}": vr(t) for i, t in enumerate(self._theta)})
+        sr = rates.sum(-1)
+        out = {
+            "channels": TensorDict(chans, batch_size=B, device=dev),
+            "prev_action": TensorDict(prev, batch_size=B, device=dev),
+            "sum_rate": sr, "throughput": throughput_bps(sr, self.bandwidth_hz), "user_rates": rates,
+            "direction_change": change,
+        }
+        if self.cfg.observation == "cascaded":
+            # h_eff of the *next* state: current (possibly just evolved) channels at the last phases.
+            h_next = cascaded_channel(self._H, self._g, self._w, self._theta)
+            L, R = self._cascaded_factors(self._theta)
+            casc = {"h_eff": vr(h_next)}
+            for i in range(self.I):
+                casc[f"L_{i + 1}"] = vr(L[i])
+                casc[f"R_{i + 1}"] = vr(R[i])
+            out["cascaded"] = TensorDict(casc, batch_size=B, device=dev)
+        return TensorDict(out, batch_size=B, device=dev)
+
+    # ---- reset / step ------------------------------------------------------------------------------------
+    def _reset(self, tensordict: TensorDictBase | None = None, **kwargs) -> TensorDictBase:
+        B = self.batch_size[0]
+        mask = None
+        if tensordict is not None and "_reset" in tensordict.keys() and self._H is not None:
+            mask = tensordict.get("_reset").reshape(B)
+            if bool(mask.all()):
+                mask = None
+        ids = torch.arange(B, device=self.device) if mask is None else mask.nonzero().squeeze(-1)
+        new = self.source.draw(ids, self._rng).to(self.device, self.cdtype)
+        F0, theta0 = initial_action(self.cfg.init, new, self.power, self._rng)
+        if mask is None:
+            self._H, self._g, self._w = list(new.H), new.g, new.w
+            self._noise = new.noise_tensor().to(self.rdtype)
+            self._F, self._theta = F0, list(theta0)
+            self._t = torch.zeros(B, dtype=torch.long, device=self.device)
+        else:  # partial reset: new tensors (views handed out earlier must not change)
+            def put(old: Tensor, part: Tensor) -> Tensor:
+                out = old.clone()
+                out[ids] = part.to(old.dtype)
+                return out
+
+            self._H = [put(o, n) for o, n in zip(self._H, new.H)]
+            self._g, self._w = put(self._g, new.g), put(self._w, new.w)
+            self._noise = put(self._noise, new.noise_tensor())
+            self._F = put(self._F, F0)
+            self._theta = [put(o, n) for o, n in zip(self._theta, theta0)]
+            self._t = put(self._t, torch.zeros_like(ids))
+        h_eff = cascaded_channel(self._H, self._g, self._w, self._theta)
+        rates = user_rates(h_eff, self._F, self._noise)
+        out = self._output(rates, torch.zeros(B, dtype=self.rdtype, device=self.device), h_eff)
+        false = torch.zeros(B, 1, dtype=torch.bool, device=self.device)
+        out.update({"done": false, "terminated": false.clone(), "truncated": false.clone()})
+        return out
+
+    def check_action(self, action: Tensor) -> Tensor:
+        """Shape [B, D_a] and finiteness (ValueError with the expected shape / the guard's name)."""
+        expected = (self.batch_size[0], self.action_dim)
+        if tuple(action.shape) != expected:
+            mode = "2MK + 2 sum_i N_i" if self.full else "2 sum_i N_i"
+            raise ValueError(f"action: expected shape {list(expected)} ([B, D_a], D_a = {mode} = "
+                             f"{self.action_dim} for env.action_mode={self.cfg.action_mode}), got {list(action.shape)}")
+        if self.cfg.check_actions:
+            if not bool(torch.isfinite(action).all()):
+                raise ValueError("action: contains NaN or inf (set env.check_actions=false to map non-finite "
+                                 "entries to 0 instead)")
+        else:
+            action = torch.nan_to_num(action, nan=0.0, posinf=0.0, neginf=0.0)
+        return action
+
+    def _step(self, tensordict: TensorDictBase) -> TensorDictBase:
+        action = self.check_action(tensordict.get("action"))
+        F_prev, theta_prev = self._F, self._theta
+        F, theta, h_eff = self.project(action, F_prev, theta_prev)
+        rates = user_rates(h_eff, F, self._noise)
+        change = (F - F_prev).abs().square().sum((-2, -1)) / self.power
+        for t, tp, n in zip(theta, theta_prev, self.Ns):
+            change = change + (t - tp).abs().square().sum(-1) / n
+        reward = rates.sum(-1) - self.cfg.reward_penalty * change if self.cfg.reward_penalty else rates.sum(-1)
+        self._F, self._theta = F, theta
+        if self.cfg.channel_process == "gauss_markov":
+            self._evolve_channels()
+        self._t = self._t + 1
+        out = self._output(rates, change, h_eff)
+        truncated = (self._t >= self.T).unsqueeze(-1)
+        out.update({"reward": reward.unsqueeze(-1).to(self.rdtype), "done": truncated,
+                    "terminated": torch.zeros_like(truncated), "truncated": truncated.clone()})
+        return out
+
+    def _evolve_channels(self) -> None:
+        """Gauss-Markov: X_t = rho X_{t-1} + sqrt(1 - rho^2) X_new for every link (new tensors)."""
+        rho = float(self.cfg.correlation)
+        B = self.batch_size[0]
+        fresh = self.source.draw(torch.arange(B, device=self.device), self._rng).to(self.device, self.cdtype)
+        c = (1.0 - rho * rho) ** 0.5
+        self._H = [rho * h + c * n for h, n in zip(self._H, fresh.H)]
+        self._g = rho * self._g + c * fresh.g
+        self._w = rho * self._w + c * fresh.w
+
+    # ---- helpers for tests / apps ------------------------------------------------------------------------
+    def channels(self) -> Channels:
+        """The channels currently served (complex, [B])."""
+        return Channels(list(self._H), self._g if self.I else None, self._w, self._noise)

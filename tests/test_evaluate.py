@@ -1,0 +1,71 @@
+import csv
+import json
+import subprocess
+import sys
+
+import pytest
+import torch
+from hydra import compose, initialize_config_dir
+
+from ris_thz.beamforming import solve
+from ris_thz.config import CONF_DIR
+from ris_thz.evaluate import ci95, evaluate, held_out_channels, run_schemes, scenario_from_cfg, summarize
+
+
+def compose_eval(overrides):
+    with initialize_config_dir(config_dir=CONF_DIR, version_base=None):
+        return compose("evaluate", overrides=overrides)
+
+
+def test_evaluate_writes_rows_and_summary_for_each_distance(tmp_path):
+    cfg = compose_eval(
+        ["hop=1", "users=2", "ris_elements=16", "num_channels=6", "schemes=[zf_no_ris,zf_wf,method2]",
+         "distances=[4.0,8.0]"]
+    )
+    result = evaluate(cfg, tmp_path)
+    rows = list(csv.DictReader(open(tmp_path / "results.csv")))
+    assert len(rows) == 2 * 3 * 6
+    summary = json.loads((tmp_path / "summary.json").read_text())["summary"]
+    assert {(s["distance_m"], s["scheme"]) for s in summary} == {
+        (d, s) for d in (4.0, 8.0) for s in ("zf_no_ris", "zf_wf", "method2")
+    }
+    # every number in the summary is the mean of its rows
+    for s in summary:
+        vals = [float(r["sum_rate"]) for r in rows if r["scheme"] == s["scheme"] and float(r["distance_m"]) == s["distance_m"]]
+        assert s["mean_sum_rate"] == pytest.approx(sum(vals) / len(vals))
+        assert s["ci95_sum_rate"] == pytest.approx(ci95(vals))
+    # farther users -> lower throughput for the direct-link ZF benchmark
+    by = {(s["distance_m"], s["scheme"]): s["mean_throughput_gbps"] for s in summary}
+    assert by[(8.0, "zf_no_ris")] < by[(4.0, "zf_no_ris")]
+    assert (tmp_path / "config.yaml").exists() and (tmp_path / "run_info.json").exists()
+    assert result["out_dir"] == str(tmp_path)
+
+
+def test_same_seed_same_channels_and_rates_match_the_solver(tmp_path):
+    cfg = compose_eval(["scenario=iid", "hop=1", "users=3", "antennas=4", "ris_elements=4"])
+    scenario = scenario_from_cfg(cfg.scenario)
+    a = held_out_channels(scenario, 5, seed=7, device="cpu")
+    b = held_out_channels(scenario, 5, seed=7, device="cpu")
+    assert torch.equal(a.w, b.w) and torch.equal(a.H[0], b.H[0])
+    rows = run_schemes(a, ["zf_wf"], power=1000.0, bandwidth_hz=1e9)
+    direct = solve("zf_wf", a, power=1000.0).sum_rate
+    assert [r["sum_rate"] for r in rows] == pytest.approx(direct.tolist(), rel=1e-5)
+    assert rows[0]["throughput_gbps"] == pytest.approx(rows[0]["sum_rate"])  # 1 GHz bandwidth
+    (s,) = summarize(rows)
+    assert s["n"] == 5
+
+
+def run_cli(*args):
+    return subprocess.run(
+        [sys.executable, "-m", "ris_thz.evaluate", *args], capture_output=True, text=True, timeout=120,
+        env={"WANDB_MODE": "disabled", "PATH": "/usr/bin:/bin", "HYDRA_FULL_ERROR": "0"},
+    )
+
+
+def test_cli_bad_input_is_one_line_error_without_traceback(tmp_path):
+    proc = run_cli("users=9", "antennas=8", "schemes=[zf_no_ris]", "num_channels=2", f"out_dir={tmp_path}")
+    assert proc.returncode == 2
+    assert "Traceback" not in proc.stderr
+    assert proc.stderr.strip().splitlines()[-1].startswith("error: users")
+    proc = run_cli("schemes=[nope]", "num_channels=2", f"out_dir={tmp_path}")
+    assert proc.returncode == 2 and "nope" in proc.stderr and "ao" in proc.stderr  # lists the known ones
