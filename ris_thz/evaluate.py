@@ -23,7 +23,7 @@ import torch
 from omegaconf import DictConfig, OmegaConf
 
 from .channel import Channels, make_generator, sample_channels, tx_power_w
-from .channel.config import ScenarioConfig
+from .channel.config import ScenarioConfig, as_scenario_config
 from .config import CONF_DIR
 from .rundir import atomic_path, clean_errors, hydra_run_dir, prepare_run_dir, write_json_atomic
 
@@ -45,9 +45,8 @@ def resolve_device(device: str) -> torch.device:
 
 def scenario_from_cfg(cfg: DictConfig | ScenarioConfig, **changes: Any) -> ScenarioConfig:
     """The scenario as a plain dataclass (interpolations resolved), with optional field changes."""
-    if not isinstance(cfg, ScenarioConfig):
-        cfg = OmegaConf.to_object(cfg) if OmegaConf.is_config(cfg) else ScenarioConfig(**cfg)
-    return dataclasses.replace(cfg, **changes) if changes else cfg
+    scenario = as_scenario_config(cfg)
+    return dataclasses.replace(scenario, **changes) if changes else scenario
 
 
 def ci95(values: Sequence[float]) -> float:

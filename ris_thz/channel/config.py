@@ -1,6 +1,8 @@
 """Scenario schema: geometry, element model, blockage, fading and absorption (one dataclass, Hydra group
 ``scenario``). Top-level short keys (``hop``, ``users``, ``antennas``, ``ris_elements``, ``tx_power_w``,
-``rician_k``, ``distance``) are interpolated into it by the YAML presets in ``conf/scenario/``."""
+``rician_k``, ``distance``) are interpolated into it by the YAML presets in ``conf/scenario/``.
+
+:func:`ris_thz.channel.validate_scenario` checks a config and names the offending field."""
 
 from __future__ import annotations
 
@@ -13,9 +15,10 @@ class AbsorptionConfig:
     """Molecular absorption kappa(f) (paper's alpha_molec, eq. modelthz3)."""
 
     model: str = "kokkoniemi"  # kokkoniemi (100-450 GHz) | itu_p676 (needs the `itu` extra) | none
-    temperature_k: float = 296.0
+    temperature_k: float = 296.0  # K
     relative_humidity: float = 50.0  # percent
-    pressure_hpa: float = 1013.25
+    pressure_hpa: float = 1013.25  # total pressure, hPa
+    allow_extrapolation: bool = False  # evaluate the model outside its validity range instead of raising
 
 
 @dataclass
@@ -38,17 +41,38 @@ class ScenarioConfig:
     distance_m: float = 10.0  # d: BS -> user-cluster distance (the figures' "transmission distance")
     element_spacing_wl: float = 2.0  # in wavelengths, BS ULA and RIS UPA (paper: 2 lambda)
     element_model: str = "isotropic"  # isotropic (paper's per-hop Friis) | aperture | cos_q
-    cos_q_exponent: float = 3.0  # cos_q only: element gain 2(2q+1) cos^q (Tang et al.)
+    cos_q_exponent: float = 3.0  # cos_q only: pattern cos^q, directivity 2(q+1) (q = 3 -> 8, Tang et al.)
     placement: str = "chain"  # chain (RISs along BS -> users) | random_disk
-    disk_diameter_m: float = 100.0  # random_disk only
-    ris_offset_m: float = 2.0  # chain: lateral offset of the RISs from the BS-user line
-    user_spread_m: float = 1.0  # users uniform in a disk of this radius around the user centre
-    direct_blockage_db: float = 0.0  # extra attenuation of the direct BS-user link
-    blockage_probability: float = 0.0  # probability that a user's direct link is blocked entirely
-    rician_k_h: float = 1.0  # K_H (eq. sys_11)
+    disk_diameter_m: float = 100.0  # random_disk only: RISs uniform in this disk around the BS-user midpoint
+    layout_seed: int = 0  # random_disk only: RIS positions are fixed infrastructure, drawn from this seed
+    ris_offset_m: float = 2.0  # chain: lateral offset of the RISs from the BS-user line (alternating sides), m
+    ris_facing: str = "bisector"  # bisector (normal halves prev/next directions) | previous (faces prev node)
+    user_spread_m: float = 1.0  # users uniform in a disk of this radius around the user centre, m
+    user_positions: str = "per_sample"  # per_sample (new drop per realisation) | per_batch (one drop per call)
+    direct_blockage_db: float = 0.0  # extra attenuation of every direct BS-user link, dB (>= 0)
+    blockage_probability: float = 0.0  # probability that a user's direct link is blocked entirely (w_k = 0)
+    rician_k_h: float = 1.0  # K_H (eq. sys_11), linear; .inf = pure LoS
     rician_k_g: float = 1.0  # K_g
     rician_k_w: float = 1.0  # K_w
     small_scale: str = "rician"  # rician (eq. sys_11) | multiray (eqs. modelthz1, modelthz4-5)
+    num_scatterers: int = 3  # multiray: scattered rays per link (M_rays)
+    scatterer_refractive_index: float = 2.24  # multiray: real part n' of the scatterer material (plaster)
+    scatterer_extinction: float = 0.025  # multiray: extinction n'' (n = n' - j n'')
+    scatterer_roughness_m: float = 0.05e-3  # multiray: Rayleigh roughness sigma, m
     wavefront: str = "spherical"  # spherical (exact per-element distances) | planar (far field)
     absorption: AbsorptionConfig = field(default_factory=AbsorptionConfig)
     dtype: str = "complex64"  # complex64 | complex128
+
+
+def as_scenario_config(cfg) -> ScenarioConfig:
+    """A :class:`ScenarioConfig` from a ScenarioConfig, a (possibly unresolved) DictConfig node or a dict.
+
+    Interpolations such as ``${hop}`` are resolved against the node's root config; missing keys take the
+    schema defaults; unknown keys raise (OmegaConf's ``ConfigKeyError``).
+    """
+    if isinstance(cfg, ScenarioConfig):
+        return cfg
+    from omegaconf import DictConfig, OmegaConf
+
+    data = OmegaConf.to_container(cfg, resolve=True) if isinstance(cfg, DictConfig) else dict(cfg)
+    return OmegaConf.to_object(OmegaConf.merge(OmegaConf.structured(ScenarioConfig), data))

@@ -1,0 +1,210 @@
+"""The entry point the rest of ris_thz uses: ``sample_channels(cfg, batch_size)`` -> :class:`Channels`.
+
+What is random and when (for ``kind="geometric"``):
+
+* BS and RIS positions: fixed per scenario. ``chain`` is deterministic; ``random_disk`` draws from
+  ``cfg.layout_seed`` (not from ``generator``), so every call sees the same deployment.
+* User positions: redrawn per sample (``user_positions="per_sample"``) or once per call (``"per_batch"``) from
+  ``generator``.
+* Small-scale fading (Rician NLoS or the multiray scatterers) and the per-user blockage draw: per sample, from
+  ``generator``.
+
+Hops are processed in a loop over I (a handful); samples, users and elements are batched.
+"""
+
+from __future__ import annotations
+
+import math
+
+import torch
+
+from .absorption import ABSORPTION_MODELS, molecular_absorption
+from .config import as_scenario_config
+from .container import Channels
+from .fading import carrier_phase, link_amplitude, rician_fading
+from .geometry import (
+    PLACEMENTS,
+    RIS_FACINGS,
+    USER_POSITIONS,
+    WAVEFRONTS,
+    draw_user_positions,
+    link_geometry,
+    ris_shape,
+    scenario_layout,
+)
+from .iid import sample_iid_channels
+from .multiray import draw_scatterers, multiray_nlos
+from .pathloss import ELEMENT_MODELS, noise_power_w
+
+KINDS = ("geometric", "iid")
+SMALL_SCALE_MODELS = ("rician", "multiray")
+DTYPES = {"complex64": torch.complex64, "complex128": torch.complex128}
+
+
+def _choice(name: str, value, allowed) -> None:
+    if value not in allowed:
+        raise ValueError(f"{name}: unknown value {value!r}; allowed: {', '.join(map(str, allowed))}")
+
+
+def _check(name: str, ok: bool, requirement: str, value) -> None:
+    if not ok:
+        raise ValueError(f"{name}: must be {requirement}, got {value!r}")
+
+
+def validate_scenario(cfg) -> None:
+    """Raise ValueError naming the first invalid field of a ScenarioConfig (or a DictConfig / dict of one)."""
+    cfg = as_scenario_config(cfg)
+    _choice("kind", cfg.kind, KINDS)
+    _choice("dtype", cfg.dtype, DTYPES)
+    for name in ("num_hops",):
+        _check(name, int(getattr(cfg, name)) >= 0, "an integer >= 0", getattr(cfg, name))
+    for name in ("users", "antennas", "ris_elements"):
+        _check(name, int(getattr(cfg, name)) >= 1, "an integer >= 1", getattr(cfg, name))
+    ris_shape(cfg.ris_elements, cfg.ris_rows)  # rows x cols must tile N_i
+    if cfg.kind == "iid":
+        return
+    for name in ("tx_power_w", "frequency_hz", "bandwidth_hz", "distance_m", "element_spacing_wl"):
+        _check(name, getattr(cfg, name) > 0, "> 0", getattr(cfg, name))
+    for name in ("disk_diameter_m", "user_spread_m", "direct_blockage_db", "scatterer_roughness_m",
+                 "rician_k_h", "rician_k_g", "rician_k_w", "cos_q_exponent", "scatterer_extinction"):
+        _check(name, getattr(cfg, name) >= 0, ">= 0", getattr(cfg, name))
+    _check("blockage_probability", 0 <= cfg.blockage_probability <= 1, "in [0, 1]", cfg.blockage_probability)
+    _check("num_scatterers", int(cfg.num_scatterers) >= 0, "an integer >= 0", cfg.num_scatterers)
+    _check("scatterer_refractive_index", cfg.scatterer_refractive_index >= 1, ">= 1", cfg.scatterer_refractive_index)
+    _choice("element_model", cfg.element_model, ELEMENT_MODELS)
+    _choice("placement", cfg.placement, PLACEMENTS)
+    _choice("ris_facing", cfg.ris_facing, RIS_FACINGS)
+    _choice("user_positions", cfg.user_positions, USER_POSITIONS)
+    _choice("small_scale", cfg.small_scale, SMALL_SCALE_MODELS)
+    _choice("wavefront", cfg.wavefront, WAVEFRONTS)
+    _choice("absorption.model", cfg.absorption.model, ABSORPTION_MODELS)
+
+
+def tx_power_w(cfg) -> float:
+    """P_t in W for the solvers: ``cfg.tx_power_w`` (geometric) or 10^(snr_db / 10) with sigma^2 = 1 (iid)."""
+    cfg = as_scenario_config(cfg)
+    if cfg.kind == "iid":
+        return 10.0 ** (cfg.snr_db / 10.0)
+    return float(cfg.tx_power_w)
+
+
+def scenario_noise_power_w(cfg) -> float:
+    """sigma_n^2 in W: 1 for ``iid``, else -174 dBm/Hz + 10 log10(bandwidth) + noise figure."""
+    cfg = as_scenario_config(cfg)
+    if cfg.kind == "iid":
+        return 1.0
+    return noise_power_w(cfg.bandwidth_hz, cfg.noise_psd_dbm_hz, cfg.noise_figure_db)
+
+
+def absorption_coefficient(cfg) -> float:
+    """kappa(f_c) in 1/m for the scenario's carrier and atmosphere."""
+    a = cfg.absorption
+    return molecular_absorption(
+        float(cfg.frequency_hz),
+        model=a.model,
+        temperature_k=a.temperature_k,
+        relative_humidity=a.relative_humidity,
+        pressure_hpa=a.pressure_hpa,
+        allow_extrapolation=bool(getattr(a, "allow_extrapolation", False)),
+    )
+
+
+def sample_channels(
+    cfg, batch_size: int, *, generator: torch.Generator | None = None, device=None
+) -> Channels:
+    """Draw ``batch_size`` channel realisations of the scenario ``cfg``.
+
+    Args:
+        cfg: :class:`ris_thz.channel.ScenarioConfig`, or a DictConfig / dict with a subset of its fields
+            (interpolations resolved, missing fields from the schema defaults).
+        batch_size: B >= 1.
+        generator: seeded stream (:func:`make_generator`); the draws happen on its device, then move to ``device``.
+        device: output device (default: the generator's device, else CPU).
+
+    Returns:
+        :class:`Channels` with ``H`` (I tensors [B, N_i, N_{i-1}]), ``g`` [B, K, N_I], ``w`` [B, K, M] of
+        ``cfg.dtype`` and ``noise_power`` sigma_n^2 in W (1 for ``iid``: use :func:`tx_power_w` for P_t).
+    """
+    cfg = as_scenario_config(cfg)
+    validate_scenario(cfg)
+    _check("batch_size", int(batch_size) >= 1, "an integer >= 1", batch_size)
+    if device is None:
+        device = generator.device if generator is not None else torch.device("cpu")
+    device = torch.device(device)
+    dtype = DTYPES[cfg.dtype]
+    if cfg.kind == "iid":
+        ch = sample_iid_channels(
+            batch_size,
+            antennas=cfg.antennas,
+            users=cfg.users,
+            ris_elements=[cfg.ris_elements] * int(cfg.num_hops),
+            generator=generator,
+            device=generator.device if generator is not None else device,
+            dtype=dtype,
+            noise_power=1.0,
+        ).to(device)
+        ch.meta.update(scenario=cfg.name, kind="iid")
+        return ch
+    return _sample_geometric(cfg, int(batch_size), generator, device, dtype)
+
+
+def _sample_geometric(cfg, batch_size: int, generator, device, dtype) -> Channels:
+    layout = scenario_layout(cfg)
+    lam = layout.wavelength_m
+    kappa = absorption_coefficient(cfg)
+    common = dict(frequency_hz=cfg.frequency_hz, kappa_per_m=kappa, element_model=cfg.element_model,
+                  spacing_wl=cfg.element_spacing_wl, cos_q_exponent=cfg.cos_q_exponent)
+    multiray = cfg.small_scale == "multiray"
+    ray_args = dict(common, wavelength_m=lam, dtype=dtype, roughness_m=cfg.scatterer_roughness_m,
+                    refractive_index=complex(cfg.scatterer_refractive_index, -cfg.scatterer_extinction))
+    num_hops, B, K = int(cfg.num_hops), batch_size, int(cfg.users)
+
+    # (positions [.., n, 3], normal or None) of the chain's nodes: BS, RIS_1 .. RIS_I
+    nodes = [(layout.bs_elements(cfg.antennas).to(device), None)]
+    for i in range(num_hops):
+        nodes.append((layout.ris_elements(i).to(device), layout.ris_normals[i].to(device)))
+
+    def link(tx, rx, rx_normal, k_factor, shape):
+        """One link: LoS from exact geometry, then Rician (eq. sys_11) or LoS + scattered rays."""
+        (tx_pos, tx_normal) = tx
+        geom = link_geometry(tx_pos, rx, tx_normal=tx_normal, rx_normal=rx_normal, wavefront=cfg.wavefront)
+        amp = link_amplitude(geom, **common)
+        phase = carrier_phase(geom.phase_distance, lam, dtype)
+        if not multiray:
+            return rician_fading(amp, phase, k_factor, shape, generator, device)
+        los = (amp.to(phase.real.dtype) * phase).expand(shape)
+        if cfg.num_scatterers == 0:
+            return los.contiguous()
+        batch_tx = tx_pos.mean(-2).expand(*shape[:-2], 3)
+        batch_rx = rx.mean(-2).expand(*shape[:-2], 3)
+        scat = draw_scatterers(batch_tx, batch_rx, int(cfg.num_scatterers), generator).to(device)
+        nlos = multiray_nlos(tx_pos, rx, scat, tx_normal=tx_normal, rx_normal=rx_normal, **ray_args)
+        return los + nlos
+
+    H = []
+    for i in range(num_hops):
+        rx_pos, rx_normal = nodes[i + 1]
+        H.append(link(nodes[i], rx_pos, rx_normal, cfg.rician_k_h, (B, rx_pos.shape[0], nodes[i][0].shape[0])))
+
+    users = draw_user_positions(cfg, layout, B, generator, device)[:, :, None, :]  # [B, K, 1, 3]: one element each
+    g = None
+    if num_hops:
+        n_last = nodes[-1][0].shape[0]
+        g = link(nodes[-1], users, None, cfg.rician_k_g, (B, K, 1, n_last)).squeeze(-2)
+    w = link(nodes[0], users, None, cfg.rician_k_w, (B, K, 1, int(cfg.antennas))).squeeze(-2)
+    if cfg.direct_blockage_db > 0:
+        w = w * 10.0 ** (-cfg.direct_blockage_db / 20.0)
+    if cfg.blockage_probability > 0:
+        rand_device = generator.device if generator is not None else device
+        blocked = torch.rand(B, K, 1, generator=generator, device=rand_device) < cfg.blockage_probability
+        w = w.masked_fill(blocked.to(device), 0)
+    meta = {
+        "scenario": cfg.name,
+        "kind": "geometric",
+        "wavelength_m": lam,
+        "kappa_per_m": kappa,
+        "bs_position": layout.bs_position,
+        "ris_centres": layout.ris_centres,
+        "user_centre": layout.user_centre,
+    }
+    return Channels(H=H, g=g, w=w, noise_power=scenario_noise_power_w(cfg), meta=meta)
