@@ -58,6 +58,7 @@ class TrainConfig(PaperKnobs):
     mode: str = "heldout"  # heldout (train on fresh channels, evaluate on unseen ones) | online
     num_envs: int = 64  # batched environments B
     eval_schemes: list[str] = field(default_factory=lambda: ["zf_no_ris", "zf_wf", "method2", "ao"])
+    init: Optional[str] = None  # alias of env.init (random | method1 | method2); None keeps env.init
     resume: Optional[str] = None  # a run dir to continue
     out_dir: Optional[str] = None  # default: Hydra's run dir
 

@@ -1,12 +1,26 @@
-# DDPG with the paper's Table I values.
+# Our default (measured, see README / the closing note): the task is a contextual bandit (an action does not
+# change the channel), so gamma = 0; the actor outputs the RIS phases only and the env computes the precoder
+# in closed form (env.phases_precoder, ZF + water-filling by default); batched envs, a bigger minibatch and
+# several updates per env step.
 name: ddpg
-gamma: 0.99          # beta
-actor_lr: ${lr}      # mu_a
-critic_lr: ${lr}     # mu_c
-tau_actor: 1.0e-3    # tau_a
-tau_critic: 1.0e-3   # tau_c
-lr_decay: 0.005      # lambda_a = lambda_c (interpretation: lr_decay_mode)
+gamma: 0.0
+actor_lr: ${lr}
+critic_lr: ${lr}
+tau: 5.0e-3
+lr_decay: 0.005
 lr_decay_mode: per_episode
-buffer_size: 100000  # D
-batch_size: 16       # W
-target_update_interval: 1  # U
+min_lr: 1.0e-5
+buffer_size: 100000
+batch_size: 256
+target_update_interval: 1
+updates_per_batch: 1
+exploration: gaussian
+exploration_sigma_init: 0.3
+exploration_sigma_end: 0.02
+exploration_annealing_frames: 200000
+grad_clip: 0.0
+reward_scale: 1.0
+eval_noise_sigma: 0.0   # noise on the actor during evaluation refinement (0 = deterministic policy)
+env_overrides:
+  action_mode: phases
+  phases_precoder: auto   # zf_wf when K <= M, else rzf (resolved by ris_thz.train)

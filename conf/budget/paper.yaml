@@ -5,4 +5,7 @@ episode_steps: 20000
 init_random_frames: 10000
 eval_channels: 256
 eval_refine_steps: 20000
+eval_seed_offset: 10000
 checkpoint_interval: 100000
+max_seconds: null
+num_threads: 1       # torch CPU threads (0 = torch default)

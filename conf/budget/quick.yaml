@@ -5,4 +5,7 @@ episode_steps: 200
 init_random_frames: 1000
 eval_channels: 64
 eval_refine_steps: 200
+eval_seed_offset: 10000
 checkpoint_interval: 1000
+max_seconds: null
+num_threads: 1       # torch CPU threads (0 = torch default)

@@ -5,4 +5,7 @@ episode_steps: 20
 init_random_frames: 64
 eval_channels: 8
 eval_refine_steps: 10
+eval_seed_offset: 10000
 checkpoint_interval: 20
+max_seconds: null
+num_threads: 1       # torch CPU threads (0 = torch default)

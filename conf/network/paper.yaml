@@ -1,5 +1,9 @@
-# Input, two hidden layers with batch norm between them, output (paper Section IV.A).
+# Input, two hidden layers with batch norm between them, output (paper Section IV.A); tanh in the critic.
 name: paper
 actor_hidden: [512, 512]
 critic_hidden: [512, 512]
 batch_norm: true
+actor_activation: relu
+critic_activation: tanh
+actor_output: tanh       # bounded reals; the env projects them onto tr(FF^H) = P_t and |theta| = 1
+whiten_inputs: false     # the env whitens the observation already (env.normalization)

@@ -61,6 +61,7 @@ class AgentConfig:
     exploration_annealing_frames: int = 100_000  # frames (env steps x num_envs)
     grad_clip: float = 0.0  # 0 = off; max global grad norm otherwise
     reward_scale: float = 1.0  # the critic regresses reward_scale * r (metrics report raw sum rates)
+    eval_noise_sigma: float = 0.0  # Gaussian noise on the actor's reals during evaluation refinement (0 = deterministic)
     env_overrides: dict[str, Any] = field(default_factory=dict)  # e.g. {action_mode: full} for the paper recipe
 
 
@@ -77,3 +78,4 @@ class BudgetConfig:
     eval_seed_offset: int = 10_000  # held-out channels use seed + this (never the training stream)
     checkpoint_interval: int = 1000  # env steps between checkpoints (and one at the end)
     max_seconds: Optional[float] = None  # wall-clock cap on training (then evaluate and finish)
+    num_threads: int = 1  # torch intra-op CPU threads (0 = torch's default); small nets are fastest on 1

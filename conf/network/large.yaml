@@ -1,0 +1,9 @@
+# Wide networks for large N_i (same layout as network=paper).
+name: large
+actor_hidden: [1024, 1024]
+critic_hidden: [1024, 1024]
+batch_norm: true
+actor_activation: relu
+critic_activation: tanh
+actor_output: tanh       # bounded reals; the env projects them onto tr(FF^H) = P_t and |theta| = 1
+whiten_inputs: false     # the env whitens the observation already (env.normalization)

@@ -1,0 +1,9 @@
+# Small widths for tests and tiny problems (same layout as network=paper).
+name: small
+actor_hidden: [128, 128]
+critic_hidden: [128, 128]
+batch_norm: true
+actor_activation: relu
+critic_activation: tanh
+actor_output: tanh       # bounded reals; the env projects them onto tr(FF^H) = P_t and |theta| = 1
+whiten_inputs: false     # the env whitens the observation already (env.normalization)

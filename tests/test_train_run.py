@@ -1,0 +1,137 @@
+"""End-to-end training runs on a tiny iid problem (seconds each): files, resume, learning, loggers, errors."""
+
+from __future__ import annotations
+
+import csv
+import json
+import subprocess
+import sys
+
+import pytest
+import torch
+from hydra import compose, initialize_config_dir
+
+from ris_thz.config import CONF_DIR
+from ris_thz.train import effective_config, heldout_channels, resolve_device, run
+
+TINY = [
+    "scenario=iid", "hop=1", "users=2", "antennas=2", "ris_elements=2", "budget=smoke", "num_envs=8",
+    "network=small", "network.actor_hidden=[32,32]", "network.critic_hidden=[32,32]", "eval_schemes=[zf_wf]",
+    "env.norm_samples=64", "agent.batch_size=32", "logger.log_interval=5",
+]
+
+
+def _cfg(*overrides):
+    with initialize_config_dir(config_dir=CONF_DIR, version_base=None):
+        return compose("train", overrides=[*TINY, *overrides])
+
+
+def _rows(path):
+    with open(path / "metrics.csv", newline="") as f:
+        return list(csv.DictReader(f))
+
+
+def test_smoke_run_writes_metrics_checkpoint_and_summary(tmp_path):
+    summary = run(_cfg(), tmp_path, progress=False)
+    for name in ("config.yaml", "run_info.json", "metrics.csv", "checkpoint.pt", "summary.json"):
+        assert (tmp_path / name).is_file(), name
+    rows = _rows(tmp_path)
+    assert [int(r["step"]) for r in rows] == [5, 10, 15, 20, 25, 30, 35, 40]
+    assert {"reward", "average_reward", "loss_actor", "loss_value", "lr_actor", "lr_critic", "throughput_gbps"} <= set(rows[0])
+    on_disk = json.loads((tmp_path / "summary.json").read_text())
+    assert on_disk["label"] == "ddpg_heldout" and "ddpg_online" not in on_disk["schemes"]
+    assert {"zf_wf", "ddpg_heldout"} <= set(on_disk["schemes"])
+    assert on_disk["best_classical"] == "zf_wf" and on_disk["ratio_to_best_classical"] > 0
+    assert summary["train"]["env_steps"] == 40 and summary["train"]["frames"] == 320
+
+
+def test_resume_continues_the_step_count(tmp_path, monkeypatch):
+    from ris_thz.agents import ddpg
+
+    calls = {"n": 0}
+    original = ddpg.Agent.update
+
+    def crash_after_a_while(self, batch):
+        calls["n"] += 1
+        if calls["n"] > 25:  # 1 update per env step from step 8 -> crash at step ~33, past the checkpoint at 20
+            raise KeyboardInterrupt
+        return original(self, batch)
+
+    monkeypatch.setattr(ddpg.Agent, "update", crash_after_a_while)
+    with pytest.raises(KeyboardInterrupt):
+        run(_cfg("budget.checkpoint_interval=20", "agent.updates_per_batch=1"), tmp_path, progress=False)
+    assert not (tmp_path / "summary.json").exists()
+    state = torch.load(tmp_path / "checkpoint.pt", weights_only=False)
+    assert state["counters"]["step"] == 20
+    monkeypatch.setattr(ddpg.Agent, "update", original)
+    summary = run(_cfg(f"resume={tmp_path}", "agent.updates_per_batch=1"), "ignored", progress=False)
+    assert summary["train"]["env_steps"] == 40  # 20 before the crash + 20 after
+    steps = [int(r["step"]) for r in _rows(tmp_path)]
+    assert steps == [5, 10, 15, 20, 25, 30, 35, 40]  # rows after the checkpoint were replaced, not duplicated
+    assert (tmp_path / "summary.json").is_file()
+
+
+def test_ddpg_policy_beats_the_random_phase_floor(tmp_path):
+    """A real learning test: the trained deterministic actor's single action (no best-of-T search) on a fixed
+    pool of channels (online mode) against uniformly random phases with the same closed-form precoder."""
+    from ris_thz.agents.policy import evaluate_policy
+    from ris_thz.beamforming import solve
+    from ris_thz.channel import make_generator, tx_power_w
+    from ris_thz.evaluate import scenario_from_cfg
+
+    torch.manual_seed(0)
+    cfg = _cfg("mode=online", "users=2", "antennas=2", "ris_elements=4", "budget.eval_channels=4",
+               "budget.episodes=2", "budget.episode_steps=150", "budget.init_random_frames=64",
+               "agent.updates_per_batch=2", "agent.exploration_annealing_frames=600", "eval_schemes=[]",
+               "network.actor_hidden=[64,64]", "network.critic_hidden=[64,64]", "lr=1e-3",
+               "budget.checkpoint_interval=1000")
+    run(cfg, tmp_path, progress=False)
+    eff = effective_config(cfg)
+    pool, _ = heldout_channels(eff, torch.device("cpu"))
+    policy_rate, F, phases = evaluate_policy(tmp_path, pool, refine_steps=1)
+    scenario = scenario_from_cfg(eff.scenario)
+    floors = [solve("random", pool, power=tx_power_w(scenario), generator=make_generator(s)).sum_rate.mean()
+              for s in range(8)]
+    floor = float(torch.stack(floors).mean())
+    assert float(policy_rate.mean()) > floor + 0.5, (float(policy_rate.mean()), floor)
+    assert F.shape == (4, 2, 2) and phases[0].shape == (4, 4)
+    assert torch.allclose(phases[0].abs(), torch.ones(4, 4), atol=1e-4)  # feasible: unit modulus
+
+
+@pytest.mark.parametrize("mode", ["disabled", "offline"])
+def test_wandb_works_for_two_jobs_in_one_process(tmp_path, monkeypatch, mode):
+    pytest.importorskip("wandb")
+    monkeypatch.setenv("WANDB_DIR", str(tmp_path / "wandb"))
+    monkeypatch.setenv("WANDB_CACHE_DIR", str(tmp_path / "cache"))
+    monkeypatch.setenv("WANDB_CONFIG_DIR", str(tmp_path / "config"))
+    monkeypatch.delenv("WANDB_MODE", raising=False)
+    short = ["logger=wandb", f"logger.mode={mode}", "budget.episodes=1", "budget.episode_steps=6",
+             "budget.eval_refine_steps=2", "budget.init_random_frames=8", "budget.checkpoint_interval=100"]
+    for job in range(2):
+        summary = run(_cfg(*short, f"seed={job}"), tmp_path / f"job{job}", progress=False)
+        assert summary["train"]["env_steps"] == 6
+        assert (tmp_path / f"job{job}" / "metrics.csv").is_file()
+    if mode == "offline":
+        assert len(list((tmp_path / "wandb" / "wandb").glob("offline-run-*"))) == 2
+
+
+def test_device_errors_are_clear():
+    with pytest.raises(ValueError, match="device"):
+        resolve_device("tpu")
+    if not torch.cuda.is_available():
+        with pytest.raises(ValueError, match="CUDA is not available"):
+            resolve_device("cuda:0")
+
+
+@pytest.mark.skipif(not torch.cuda.is_available(), reason="needs a CUDA GPU")
+def test_smoke_run_on_cuda(tmp_path):
+    summary = run(_cfg("device=cuda"), tmp_path, progress=False)
+    assert summary["train"]["env_steps"] == 40
+
+
+def test_cli_bad_input_is_one_line_and_nonzero(tmp_path):
+    proc = subprocess.run([sys.executable, "-m", "ris_thz.train", *TINY, "mode=sideways", f"out_dir={tmp_path}"],
+                          capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 2
+    assert "error: mode: expected one of ['heldout', 'online']" in proc.stderr
+    assert "Traceback" not in proc.stderr
