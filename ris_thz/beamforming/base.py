@@ -1,0 +1,339 @@
+"""Common interface of the classical beamformers: :class:`Beamformer`, the solver registry and :func:`solve`.
+
+Every solver works on a *normalised* copy of the channels (:class:`Problem`): the direct and last-hop links
+are scaled by ``sqrt(P_t) / sigma_n`` (and each H_i by its rms, compensated in g), so that internally the
+noise power is 1 and the power budget is 1. This keeps the THz scenario (path gains ~1e-8, sigma^2 ~1e-11 W)
+well inside complex64 range. SINRs, and hence rates, are invariant under this scaling; :func:`solve` maps the
+precoder back (``F = sqrt(P_t) F_normalised``) and recomputes the reported sum rate on the original channels
+with :func:`ris_thz.system.sum_rate`.
+"""
+
+from __future__ import annotations
+
+import inspect
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+
+import torch
+
+from ..channel.container import Channels
+from ..channel.random import make_generator
+from ..system import cascaded_channel, phases_from_angles, project_unit_modulus, sum_rate
+
+Tensor = torch.Tensor
+
+
+@dataclass
+class Beamformer:
+    """Result of a classical solver for one batch of channels.
+
+    Attributes:
+        F: [B, M, K] complex digital precoder in sqrt(W), tr(F F^H) = P_t.
+        phases: I complex tensors [B, N_i], |theta| = 1 (diagonals of Phi_i).
+        sum_rate: [B] sum rate in bit/s/Hz of (F, phases) on the given channels (eq. sys_6); for
+            ``zf_no_ris`` the rate of the RIS-less system (channel w only).
+        history: [T, B] sum rate (bit/s/Hz) per iteration, row 0 = initial point (one row for closed forms).
+            For solvers with restarts each entry is the best over the restarts of that channel.
+        iterations: iterations run (0 for closed forms).
+        solve_time_s: wall-clock seconds for the whole batch.
+        name: registry name of the solver.
+        info: solver-specific extras (e.g. ``min_sinr`` of method2, ``restarts``).
+    """
+
+    F: Tensor
+    phases: list[Tensor]
+    sum_rate: Tensor
+    history: Tensor
+    iterations: int
+    solve_time_s: float
+    name: str
+    info: dict = field(default_factory=dict)
+
+    @property
+    def time_per_channel_s(self) -> float:
+        return self.solve_time_s / max(1, self.F.shape[0])
+
+
+@dataclass
+class Problem:
+    """Normalised channels (noise 1, power 1) handed to the solver implementations.
+
+    Attributes:
+        H: I tensors, ``H[0]`` [B, N_1, M], ``H[i]`` [B, N_{i+1}, N_i] (rms-normalised).
+        g: [B, K, N_I] (carries the H rms factors and sqrt(P_t)/sigma_n).
+        w: [B, K, M] direct links times sqrt(P_t)/sigma_n.
+        generator: torch.Generator for every random draw of the solver.
+    """
+
+    H: list[Tensor]
+    g: Tensor
+    w: Tensor
+    generator: torch.Generator
+
+    @property
+    def batch_size(self) -> int:
+        return self.w.shape[0]
+
+    @property
+    def num_users(self) -> int:
+        return self.w.shape[1]
+
+    @property
+    def num_antennas(self) -> int:
+        return self.w.shape[2]
+
+    @property
+    def num_hops(self) -> int:
+        return len(self.H)
+
+    @property
+    def ris_elements(self) -> list[int]:
+        return [h.shape[1] for h in self.H]
+
+    def h_eff(self, phases: Sequence[Tensor]) -> Tensor:
+        """Normalised composite channel [B', K, M]; B' may be a multiple of B (restarts), see :meth:`repeat`."""
+        return cascaded_channel(self.H, self.g, self.w, phases)
+
+    def repeat(self, restarts: int) -> "Problem":
+        """Stack ``restarts`` copies along the batch: index r * B + b is restart r of channel b."""
+        if restarts == 1:
+            return self
+        rep = lambda t: t.repeat(restarts, *([1] * (t.ndim - 1)))  # noqa: E731
+        return Problem([rep(h) for h in self.H], rep(self.g), rep(self.w), self.generator)
+
+    def direct_only(self) -> "Problem":
+        """The same problem without RISs (only the direct links w)."""
+        return Problem([], self.w.new_zeros(self.batch_size, self.num_users, 0), self.w, self.generator)
+
+
+# ---- phase initialisation ---------------------------------------------------------------------------
+def random_phases(batch: int, ris_elements: Sequence[int], generator: torch.Generator, dtype, device) -> list[Tensor]:
+    """Independent uniform phases phi ~ U[0, 2 pi) per element: theta = exp(j phi)."""
+    real = torch.empty((), dtype=dtype).real.dtype
+    return [
+        phases_from_angles(2 * torch.pi * torch.rand(batch, n, generator=generator, dtype=real, device=device))
+        for n in ris_elements
+    ]
+
+
+def ones_phases(batch: int, ris_elements: Sequence[int], dtype, device) -> list[Tensor]:
+    """Zero phase shift (Phi_i = I) on every element."""
+    return [torch.ones(batch, n, dtype=dtype, device=device) for n in ris_elements]
+
+
+def initial_phases(problem: Problem, phases=None, phase_init: str = "ones", batch: int | None = None) -> list[Tensor]:
+    """Phases given by the caller (validated, projected to |theta| = 1) or ``"ones"`` / ``"random"``.
+
+    ``batch`` > B draws independent random phases for every restart (caller-given phases are tiled).
+    """
+    B = problem.batch_size
+    batch = B if batch is None else batch
+    w = problem.w
+    if phases is not None:
+        phases = list(phases)
+        if len(phases) != problem.num_hops:
+            raise ValueError(f"phases: expected {problem.num_hops} tensors (one per RIS), got {len(phases)}")
+        out = []
+        for i, (theta, n) in enumerate(zip(phases, problem.ris_elements)):
+            theta = torch.as_tensor(theta, device=w.device)
+            if theta.ndim == 1:
+                theta = theta.expand(B, -1)
+            if tuple(theta.shape) != (B, n):
+                raise ValueError(f"phases: phases[{i}] must have shape [{B}, {n}], got {tuple(theta.shape)}")
+            theta = project_unit_modulus(theta.to(w.dtype))
+            out.append(theta.repeat(batch // B, 1) if batch != B else theta)
+        return out
+    if phase_init == "ones":
+        return ones_phases(batch, problem.ris_elements, w.dtype, w.device)
+    if phase_init == "random":
+        return random_phases(batch, problem.ris_elements, problem.generator, w.dtype, w.device)
+    raise ValueError(f"phase_init: expected 'ones' or 'random', got {phase_init!r}")
+
+
+def multistart_phases(problem: Problem, phases, phase_init: str, restarts: int, screen: int = 1) -> list[Tensor]:
+    """Initial phases for ``restarts`` starts, stacked as [restarts * B, N_i] (index r * B + b).
+
+    Start 0 is the caller's ``phases`` / ``phase_init``. The other starts are random; with ``screen`` > 1,
+    ``screen * (restarts - 1)`` random draws are scored by the sum rate with a closed-form precoder (ZF
+    water-filling if K <= M, else RZF) and the best ``restarts - 1`` of every channel are kept (screened
+    multi-start).
+    """
+    from .linear import rzf, zf_water_filling  # local import: linear does not depend on base
+
+    if restarts < 1:
+        raise ValueError(f"restarts: must be >= 1, got {restarts}")
+    if screen < 1:
+        raise ValueError(f"screen: must be >= 1, got {screen}")
+    B = problem.batch_size
+    first = initial_phases(problem, phases, phase_init)
+    if restarts == 1:
+        return first
+    draws = (restarts - 1) * screen
+    extra = initial_phases(problem, None, "random", batch=B * draws)
+    if screen > 1:
+        big = problem.repeat(draws)
+        h = big.h_eff(extra)
+        F = zf_water_filling(h, 1.0, 1.0) if problem.num_users <= problem.num_antennas else rzf(h, 1.0, 1.0)
+        score = sum_rate(h, F, 1.0).view(draws, B)
+        top = score.topk(restarts - 1, dim=0).indices  # [restarts - 1, B]
+        cols = torch.arange(B, device=top.device)
+        extra = [t.view(draws, B, -1)[top, cols].reshape((restarts - 1) * B, -1) for t in extra]
+    return [torch.cat([a, b]) for a, b in zip(first, extra)]
+
+
+# ---- registry ---------------------------------------------------------------------------------------
+SolverFn = Callable[..., dict]
+_REGISTRY: dict[str, SolverFn] = {}
+
+
+def register_solver(name: str) -> Callable[[SolverFn], SolverFn]:
+    """Decorator: make ``fn(problem, **options) -> dict`` selectable as ``solve(name, ...)``.
+
+    ``fn`` returns a dict with ``F`` [B, M, K] (normalised problem, any power; it is rescaled to P_t),
+    ``phases`` (I tensors [B, N_i]), optional ``history`` ([T, B] normalised-problem sum rates or None),
+    ``iterations``, ``info`` and optionally ``direct_only=True`` (rate evaluated on w alone, I = 0).
+    """
+
+    def deco(fn: SolverFn) -> SolverFn:
+        if name in _REGISTRY:
+            raise ValueError(f"name: solver {name!r} is already registered")
+        _REGISTRY[name] = fn
+        return fn
+
+    return deco
+
+
+def available_solvers() -> list[str]:
+    """Registry names accepted by :func:`solve`, sorted."""
+    return sorted(_REGISTRY)
+
+
+def solver_options(name: str) -> dict[str, object]:
+    """Options (keyword arguments with defaults) of a registered solver."""
+    fn = _get(name)
+    params = list(inspect.signature(fn).parameters.values())[1:]
+    return {p.name: p.default for p in params}
+
+
+def _get(name: str) -> SolverFn:
+    if name not in _REGISTRY:
+        raise ValueError(f"name: unknown beamforming solver {name!r}; known solvers: {', '.join(available_solvers())}")
+    return _REGISTRY[name]
+
+
+# ---- validation and normalisation -------------------------------------------------------------------
+def _positive_batch(value, name: str, B: int, real, device) -> Tensor:
+    t = torch.as_tensor(value, dtype=real, device=device)
+    if t.ndim > 1 or (t.ndim == 1 and t.shape[0] not in (1, B)):
+        raise ValueError(f"{name}: expected a scalar or shape [{B}], got {tuple(t.shape)}")
+    if not bool(torch.isfinite(t).all()) or not bool((t > 0).all()):
+        raise ValueError(f"{name}: must be finite and > 0 (W), got {value!r}")
+    return t.expand(B) if t.ndim == 0 or t.shape[0] == 1 else t
+
+
+def normalise(channels: Channels, power, noise_power, generator: torch.Generator) -> tuple[Problem, Tensor]:
+    """Problem with unit noise and unit power; returns it and sqrt(P_t) [B] to scale F back."""
+    if not isinstance(channels, Channels):
+        raise ValueError(f"channels: expected ris_thz.channel.Channels, got {type(channels).__name__}")
+    B, w = channels.batch_size, channels.w
+    real = w.real.dtype
+    P = _positive_batch(power, "power", B, real, w.device)
+    noise = channels.noise_tensor() if noise_power is None else noise_power
+    noise = _positive_batch(noise, "noise_power", B, real, w.device)
+    scale = (P / noise).sqrt().to(w.dtype)  # [B]
+    H, lift = [], torch.ones(B, dtype=real, device=w.device)
+    for H_i in channels.H:
+        rms = H_i.abs().square().mean(dim=(-2, -1)).sqrt()
+        rms = torch.where(rms > 0, rms, torch.ones_like(rms))
+        H.append(H_i / rms.view(-1, 1, 1).to(H_i.dtype))
+        lift = lift * rms
+    g = channels.g * (scale * lift.to(w.dtype)).view(-1, 1, 1)
+    problem = Problem(H, g, w * scale.view(-1, 1, 1), generator)
+    return problem, P.sqrt()
+
+
+def solve(
+    name: str,
+    channels: Channels,
+    *,
+    power,
+    noise_power=None,
+    generator: torch.Generator | None = None,
+    seed: int = 0,
+    **options,
+) -> Beamformer:
+    """Run the classical solver ``name`` on a batch of channels.
+
+    Args:
+        name: a registry name, see :func:`available_solvers` (``zf_no_ris``, ``mrt``, ``zf``, ``zf_wf``,
+            ``rzf``, ``wmmse``, ``method1``, ``method2``, ``ao``, ``rcg``, ``random``).
+        channels: :class:`ris_thz.channel.Channels` with B realisations.
+        power: P_t in W, scalar or [B] (> 0).
+        noise_power: sigma_n^2 in W, scalar or [B] (> 0); default ``channels.noise_tensor()``.
+        generator: torch.Generator for random phases / restarts; default ``make_generator(seed, device)``.
+        seed: used only when ``generator`` is None (results are deterministic given either).
+        **options: solver options, see :func:`solver_options` (``phases``, ``phase_init``, ``max_iters``,
+            ``tol``, ``restarts``, ...). Unknown options raise ValueError.
+
+    Returns:
+        :class:`Beamformer` with F scaled to tr(F F^H) = P_t and the sum rate on the original channels.
+    """
+    fn = _get(name)
+    if not isinstance(channels, Channels):
+        raise ValueError(f"channels: expected ris_thz.channel.Channels, got {type(channels).__name__}")
+    allowed = solver_options(name)
+    unknown = sorted(set(options) - set(allowed))
+    if unknown:
+        raise ValueError(f"options: solver {name!r} has no option(s) {unknown}; accepted: {sorted(allowed)}")
+    if generator is None:
+        generator = make_generator(seed, channels.device)
+    cuda = channels.w.is_cuda
+    if cuda:
+        torch.cuda.synchronize(channels.device)
+    start = time.perf_counter()
+    problem, sqrt_p = normalise(channels, power, noise_power, generator)
+    out = fn(problem, **options)
+    F = out["F"]
+    norm = F.abs().square().sum(dim=(-2, -1)).sqrt().clamp_min(torch.finfo(sqrt_p.dtype).tiny)
+    F = F * (sqrt_p / norm).to(F.dtype).view(-1, 1, 1)
+    phases = [project_unit_modulus(t) for t in out["phases"]]
+    noise = channels.noise_tensor() if noise_power is None else _positive_batch(
+        noise_power, "noise_power", channels.batch_size, channels.w.real.dtype, channels.device)
+    with torch.no_grad():
+        if out.get("direct_only", False):  # zf_no_ris: the I = 0 system, channel w only
+            h_eval = channels.w
+        else:
+            h_eval = cascaded_channel(channels.H, channels.g, channels.w, phases)
+        rate = sum_rate(h_eval, F, noise)
+    history = out.get("history")
+    history = rate.unsqueeze(0) if history is None else history
+    if cuda:
+        torch.cuda.synchronize(channels.device)
+    elapsed = time.perf_counter() - start
+    return Beamformer(
+        F=F.detach(),
+        phases=[t.detach() for t in phases],
+        sum_rate=rate.detach(),
+        history=history.detach(),
+        iterations=int(out.get("iterations", 0)),
+        solve_time_s=elapsed,
+        name=name,
+        info=dict(out.get("info", {})),
+    )
+
+
+def best_of_restarts(values: Tensor, restarts: int) -> tuple[Tensor, Tensor]:
+    """values [R * B] -> (best value [B], best restart index [B]) with index r * B + b = restart r."""
+    v = values.view(restarts, -1)
+    best, idx = v.max(0)
+    return best, idx
+
+
+def select_restart(t: Tensor, idx: Tensor, restarts: int) -> Tensor:
+    """Pick restart ``idx[b]`` of every channel from t [R * B, ...] -> [B, ...]."""
+    if restarts == 1:
+        return t
+    tv = t.view(restarts, -1, *t.shape[1:])
+    B = tv.shape[1]
+    return tv[idx, torch.arange(B, device=t.device)]

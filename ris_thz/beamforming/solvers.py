@@ -1,0 +1,153 @@
+"""The registered classical solvers (select by name through :func:`ris_thz.beamforming.solve`).
+
+Each ``fn(problem, **options)`` works on the normalised :class:`~.base.Problem` (noise 1, power 1) and
+returns ``{"F", "phases", "history", "iterations", "info"}``; :func:`~.base.solve` validates, times and
+rescales. Fixed-phase precoders take ``phases=`` (list of I tensors [B, N_i] or [N_i]) or
+``phase_init="ones" | "random"`` (default ``"ones"``, zero phase shift).
+"""
+
+from __future__ import annotations
+
+from .ao import alternating_optimisation
+from .base import Problem, initial_phases, ones_phases, register_solver
+from .linear import _require_zf_feasible, mrt, rzf, zf, zf_water_filling
+from .maxmin import maxmin_precoder
+from .nullspace import method1_precoder
+from .rcg import riemannian_ascent
+from .wmmse import wmmse
+
+_CLOSED_FORM = {
+    "mrt": lambda h: mrt(h, 1.0),
+    "zf": lambda h: zf(h, 1.0),
+    "zf_wf": lambda h: zf_water_filling(h, 1.0, 1.0),
+    "rzf": lambda h: rzf(h, 1.0, 1.0),
+    "wmmse": lambda h: wmmse(h, 1.0, 1.0)[0],  # only for solver 'random'; the 'wmmse' solver has options
+}
+
+
+def _fixed(F, theta, history=None, iterations=0, info=None) -> dict:
+    return {"F": F, "phases": theta, "history": history, "iterations": iterations, "info": info or {}}
+
+
+@register_solver("zf_no_ris")
+def _zf_no_ris(problem: Problem) -> dict:
+    """Paper benchmark 1 (Section V): full-digital ZF on the direct links w only (no RIS, I = 0).
+
+    The channel used, and the one the reported ``sum_rate`` is evaluated on, is w alone (the RIS-less
+    system). The returned phases are ones for the I RISs only so that every Beamformer has the same shape;
+    they are not part of the design. Needs K <= M.
+    """
+    w = problem.w
+    K, M = w.shape[-2:]
+    if K > M:
+        raise ValueError(
+            f"users: zf_no_ris needs K <= M, got K={K} > M={M}; use 'rzf' or 'wmmse' (any K), or select at most "
+            "M users"
+        )
+    F = zf(w, 1.0)
+    theta = ones_phases(problem.batch_size, problem.ris_elements, w.dtype, w.device)
+    out = _fixed(F, theta, info={"channel": "direct"})
+    out["direct_only"] = True
+    return out
+
+
+def _fixed_phase_solver(name: str):
+    def fn(problem: Problem, phases=None, phase_init: str = "ones") -> dict:
+        theta = initial_phases(problem, phases, phase_init)
+        h = problem.h_eff(theta)
+        if name in ("zf", "zf_wf"):
+            _require_zf_feasible(h, name)
+        return _fixed(_CLOSED_FORM[name](h), theta)
+
+    fn.__name__ = f"_{name}"
+    fn.__doc__ = f"{name} precoder for fixed phases (see ris_thz.beamforming.linear / wmmse)."
+    return fn
+
+
+for _name in ("mrt", "zf", "zf_wf", "rzf"):
+    register_solver(_name)(_fixed_phase_solver(_name))
+
+
+@register_solver("wmmse")
+def _wmmse(problem: Problem, phases=None, phase_init: str = "ones", max_iters: int = 200, tol: float = 1e-7) -> dict:
+    """WMMSE (Shi et al. 2011) for fixed phases, started from ZF water-filling (K <= M) or RZF."""
+    theta = initial_phases(problem, phases, phase_init)
+    h = problem.h_eff(theta)
+    F, hist = wmmse(h, 1.0, 1.0, max_iters=max_iters, tol=tol)
+    return _fixed(F, theta, hist, hist.shape[0] - 1)
+
+
+@register_solver("method1")
+def _method1(problem: Problem, phases=None, phase_init: str = "ones", power_allocation: str = "water_filling") -> dict:
+    """Paper Method I: unit-modulus phases (zero phase or seeded random), SVD null-space ZF directions."""
+    theta = initial_phases(problem, phases, phase_init)
+    F = method1_precoder(problem.h_eff(theta), 1.0, 1.0, power_allocation)
+    return _fixed(F, theta, info={"power_allocation": power_allocation})
+
+
+@register_solver("method2")
+def _method2(problem: Problem, phases=None, phase_init: str = "ones", max_iters: int = 200, tol: float = 1e-6) -> dict:
+    """Paper Method II (Algorithm 3): max-min SINR precoder by uplink-downlink duality; any K."""
+    theta = initial_phases(problem, phases, phase_init)
+    F, gamma, it = maxmin_precoder(problem.h_eff(theta), 1.0, 1.0, max_iters, tol)
+    return _fixed(F, theta, iterations=it, info={"min_sinr": gamma})
+
+
+@register_solver("random")
+def _random(problem: Problem, precoder: str = "auto") -> dict:
+    """Floor: uniformly random phases and a fixed-phase precoder (``auto`` = zf_wf if K <= M, else rzf)."""
+    K, M = problem.num_users, problem.num_antennas
+    if precoder == "auto":
+        precoder = "zf_wf" if K <= M else "rzf"
+    if precoder not in _CLOSED_FORM:
+        raise ValueError(f"precoder: expected 'auto' or one of {sorted(_CLOSED_FORM)}, got {precoder!r}")
+    theta = initial_phases(problem, None, "random")
+    h = problem.h_eff(theta)
+    if precoder in ("zf", "zf_wf"):
+        _require_zf_feasible(h, precoder)
+    return _fixed(_CLOSED_FORM[precoder](h), theta, info={"precoder": precoder})
+
+
+@register_solver("ao")
+def _ao(
+    problem: Problem,
+    phases=None,
+    phase_init: str = "random",
+    restarts: int = 4,
+    screen: int = 16,
+    max_iters: int = 600,
+    tol: float = 1e-6,
+    patience: int = 20,
+    phase_update: str = "auto",
+    sweeps: int = 1,
+    extrapolate: bool = True,
+    max_extrapolation: float = 8.0,
+) -> dict:
+    """Alternating optimisation: WMMSE precoder block + closed-form phase blocks, hop by hop (see .ao)."""
+    return alternating_optimisation(
+        problem, phases=phases, phase_init=phase_init, restarts=restarts, screen=screen, max_iters=max_iters,
+        tol=tol, patience=patience, phase_update=phase_update, sweeps=sweeps,
+        extrapolate=extrapolate, max_extrapolation=max_extrapolation,
+    )
+
+
+@register_solver("rcg")
+def _rcg(
+    problem: Problem,
+    phases=None,
+    phase_init: str = "random",
+    restarts: int = 8,
+    max_iters: int = 400,
+    lr: float = 0.1,
+    lr_decay: float = 0.995,
+    tol: float = 1e-6,
+    patience: int = 50,
+    precoder: str = "auto",
+    polish_iters: int = 50,
+) -> dict:
+    """Riemannian (manifold) gradient ascent over all hops' phases [and F] with restarts (see .rcg)."""
+    return riemannian_ascent(
+        problem, phases=phases, phase_init=phase_init, restarts=restarts, max_iters=max_iters, lr=lr,
+        lr_decay=lr_decay, tol=tol, patience=patience, precoder=precoder, polish_iters=polish_iters,
+    )
+

@@ -1,0 +1,108 @@
+"""Weighted MMSE precoding for a fixed composite channel (Shi, Razaviyayn, Luo, He, IEEE TSP 2011).
+
+Sum-power form used here. The optimum of max_F sum_k alpha_k log2(1 + rho_k(F)) s.t. tr(F F^H) <= P uses
+full power (every SINR grows when F is scaled up), so it equals the unconstrained, scale-invariant problem
+max_F sum_k alpha_k log2(1 + rho_k(sqrt(P) F / ||F||_F)), whose SINRs are
+
+    rho_k = |h_k^T f_k|^2 / (sum_{j != k} |h_k^T f_j|^2 + sigma^2 ||F||_F^2 / P).
+
+Shi's block-coordinate descent on sum_k alpha_k (omega_k e_k - log omega_k) applied to this form has the
+closed-form blocks (no bisection on the Lagrange multiplier):
+
+    u_k     = h_k^T f_k / T_k,          T_k = sum_j |h_k^T f_j|^2 + sigma^2 ||F||^2 / P
+    omega_k = T_k / (T_k - |h_k^T f_k|^2) = 1 + rho_k
+    f_k     = (Q + (sigma^2 / P) sum_l c_l I)^{-1} alpha_k omega_k u_k conj(h_k),
+              Q = sum_l c_l conj(h_l) h_l^T,  c_l = alpha_l omega_l |u_l|^2
+
+Each block is an exact minimiser, so the weighted sum rate is monotone non-decreasing (Shi 2011, Thm. 3)
+and F is finally scaled to tr(F F^H) = P without changing any SINR.
+Shapes: h_eff [B, K, M] (row k is h_k^T), F [B, M, K], alpha [K] or [B, K].
+"""
+
+from __future__ import annotations
+
+import torch
+
+from ..system import normalize_power, sum_rate
+from .linear import rzf, zf_water_filling
+
+Tensor = torch.Tensor
+
+
+def _batch(x, like: Tensor) -> Tensor:
+    """Scalar or [B] -> [B, 1] real tensor on ``like``'s device."""
+    t = torch.as_tensor(x, dtype=like.real.dtype, device=like.device)
+    return t.reshape(-1, 1) if t.ndim else t.reshape(1, 1)
+
+
+def mmse_receivers_and_weights(
+    h_eff: Tensor, F: Tensor, power, noise_power
+) -> tuple[Tensor, Tensor, Tensor]:
+    """WMMSE auxiliary blocks u [B, K] complex, omega [B, K] real (= 1 + rho_k) and T [B, K] (see module doc)."""
+    T_mat = h_eff @ F  # [B, K, K], entry (k, j) = h_k^T f_j
+    gains = T_mat.abs().square()
+    signal_amp = torch.diagonal(T_mat, dim1=-2, dim2=-1)
+    noise = _batch(noise_power, gains) * F.abs().square().sum(dim=(-2, -1)).unsqueeze(-1) / _batch(power, gains)
+    total = gains.sum(-1) + noise
+    u = signal_amp / total.to(T_mat.dtype)
+    omega = total / (total - signal_amp.abs().square()).clamp_min(torch.finfo(total.dtype).tiny)
+    return u, omega, total
+
+
+def wmmse_precoder_step(h_eff: Tensor, u: Tensor, omega: Tensor, power, noise_power, alpha=None) -> Tensor:
+    """Exact minimiser of the WMMSE objective over F for fixed (u, omega) (module doc), full power."""
+    M = h_eff.shape[-1]
+    real = h_eff.real.dtype
+    a = omega if alpha is None else omega * torch.as_tensor(alpha, dtype=real, device=h_eff.device)
+    c = a * u.abs().square()  # [B, K]
+    reg = _batch(noise_power, c) / _batch(power, c) * c.sum(-1, keepdim=True)  # [B, 1]
+    A = h_eff.mH  # [B, M, K], column k is conj(h_k)
+    Q = (A * c.unsqueeze(-2).to(A.dtype)) @ A.mH
+    eye = torch.eye(M, dtype=A.dtype, device=A.device)
+    rhs = A * (a.to(A.dtype) * u).unsqueeze(-2)
+    F = torch.linalg.solve(Q + reg.unsqueeze(-1).to(A.dtype) * eye, rhs)
+    return normalize_power(F, power)
+
+
+def default_initial_precoder(h_eff: Tensor, power, noise_power) -> Tensor:
+    """ZF water-filling when K <= M, else regularised ZF (both full power)."""
+    K, M = h_eff.shape[-2:]
+    return zf_water_filling(h_eff, power, noise_power) if K <= M else rzf(h_eff, power, noise_power)
+
+
+def wmmse(
+    h_eff: Tensor,
+    power,
+    noise_power,
+    *,
+    F0: Tensor | None = None,
+    max_iters: int = 100,
+    tol: float = 1e-6,
+    alpha=None,
+) -> tuple[Tensor, Tensor]:
+    """WMMSE precoder (Shi et al. 2011, Algorithm 1, sum-power form of the module doc), batched.
+
+    Args:
+        h_eff: [B, K, M] composite channel.
+        power: P_t (W), scalar or [B]. noise_power: sigma^2 (W), scalar or [B].
+        F0: [B, M, K] start (default :func:`default_initial_precoder`).
+        max_iters: maximum iterations; stops early when every channel improves by < tol (relative).
+        alpha: user weights [K] or [B, K] (default 1: sum rate).
+
+    Returns:
+        F [B, M, K] with tr(F F^H) = P_t and the history [T + 1, B] of sum rates (bit/s/Hz, unweighted).
+    """
+    F = default_initial_precoder(h_eff, power, noise_power) if F0 is None else normalize_power(F0, power)
+    noise = _batch(noise_power, h_eff.real).squeeze(-1)
+    history = [sum_rate(h_eff, F, noise)]
+    for _ in range(max_iters):
+        u, omega, _ = mmse_receivers_and_weights(h_eff, F, power, noise_power)
+        F = wmmse_precoder_step(h_eff, u, omega, power, noise_power, alpha)
+        history.append(sum_rate(h_eff, F, noise))
+        gain = history[-1] - history[-2]
+        if bool((gain <= tol * history[-2].abs().clamp_min(1.0)).all()):
+            break
+    return F, torch.stack(history)
+
+
+__all__ = ["default_initial_precoder", "mmse_receivers_and_weights", "wmmse", "wmmse_precoder_step"]
