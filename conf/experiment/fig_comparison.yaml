@@ -1,0 +1,56 @@
+# @package _global_
+# Paper Fig. "comparison": total throughput vs transmission distance, M=8, N_i=128, K=32 (Section V.B).
+#   python -m ris_thz.figures only=[fig_comparison]                       # all panels, in-process
+#   python -m ris_thz.figures -m +experiment=fig_comparison scale=paper hydra/launcher=slurm
+#        -> one job per (panel, curve) (figure.part), then: python -m ris_thz.figures replot=<multirun dir>
+# K=32 > M=8 makes ZF infeasible: the K=32 panels use RZF without RIS (named in the legend); the K=4
+# panels are the feasible variant with the paper's full-digital ZF.
+antennas: 8
+ris_elements: 128
+users: 32
+
+figure:
+  name: fig_comparison
+  kind: distance
+  paper_ref: fig:comparison
+  title: "Total throughput vs transmission distance (M=8, N_i=128)"
+  distances: [1, 2.5, 5, 10, 15, 20]   # quick scale (paper scale: 1..20 m in 1 m steps, below)
+  drl_distances: [1, 10, 20]            # quick scale: DRL only here (one online run per distance)
+  num_channels: 8
+  solver_options:
+    ao: {restarts: 1, max_iters: 20}
+  panels:
+    - label: "K=32 (stated setting), scenario=paper"
+      overrides: [users=32, scenario=paper]
+      curves: &curves_k32
+        - {label: "RZF without RIS (ZF infeasible for K>M)", method: rzf, overrides: [hop=0]}
+        - {label: "AO, single hop", method: ao, overrides: [hop=1]}
+        - {label: "DRL, single hop", method: drl, overrides: [hop=1]}
+        - {label: "DRL, two hops", method: drl, overrides: [hop=2]}
+        - {label: "AO, two hops (reference)", method: ao, overrides: [hop=2]}
+    - label: "K=4 (feasible variant), scenario=paper"
+      overrides: [users=4, scenario=paper]
+      curves: &curves_k4
+        - {label: "ZF without RIS", method: zf, overrides: [hop=0]}
+        - {label: "AO, single hop", method: ao, overrides: [hop=1]}
+        - {label: "DRL, single hop", method: drl, overrides: [hop=1]}
+        - {label: "DRL, two hops", method: drl, overrides: [hop=2]}
+        - {label: "AO, two hops (reference)", method: ao, overrides: [hop=2]}
+    - label: "K=32 (stated setting), scenario=paper_aperture"
+      overrides: [users=32, scenario=paper_aperture]
+      curves: *curves_k32
+    - label: "K=4 (feasible variant), scenario=paper_aperture"
+      overrides: [users=4, scenario=paper_aperture]
+      curves: *curves_k4
+  scales:
+    smoke: [figure.num_channels=4, "figure.distances=[2,10,20]", "figure.drl_distances=[2,20]",
+            "figure.solver_options.ao.max_iters=5", figure.bootstrap=50]
+    paper: [figure.num_channels=256, "figure.distances=[1,2,3,4,5,6,7,8,9,10,11,12,13,14,15,16,17,18,19,20]",
+            "figure.drl_distances=[]", "figure.solver_options.ao={restarts: 8, max_iters: 2000}"]
+  notes:
+    - "ZF without RIS is evaluated on the I=0 system (hop=0: no RIS links at all), on the same seeded channels per distance."
+
+hydra:
+  sweeper:
+    params:
+      figure.part: range(0,20)

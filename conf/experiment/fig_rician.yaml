@@ -1,0 +1,36 @@
+# @package _global_
+# Paper Fig. "kfactor": total throughput vs distance for I in {1, 2} x K_H=K_g=K_w in {1, 10} (V.E).
+#   python -m ris_thz.figures only=[fig_rician]
+#   python -m ris_thz.figures -m +experiment=fig_rician scale=paper hydra/launcher=slurm
+antennas: 8
+users: 4
+ris_elements: 64
+
+figure:
+  name: fig_rician
+  kind: distance
+  paper_ref: fig:kfactor
+  title: "Total throughput vs distance for Rician factors 1 and 10 (M=8, N_i=64, K=4)"
+  distances: [1, 10, 20]   # quick scale (paper scale below)
+  num_channels: 8
+  panels:
+    - label: "scenario=paper"
+      overrides: [scenario=paper]
+      curves: &curves
+        - {label: "DRL, I=1, K_H=K_g=K_w=1", method: drl, overrides: [hop=1, rician_k=1]}
+        - {label: "DRL, I=1, K_H=K_g=K_w=10", method: drl, overrides: [hop=1, rician_k=10]}
+        - {label: "DRL, I=2, K_H=K_g=K_w=1", method: drl, overrides: [hop=2, rician_k=1]}
+        - {label: "DRL, I=2, K_H=K_g=K_w=10", method: drl, overrides: [hop=2, rician_k=10]}
+    - label: "scenario=paper_aperture"
+      overrides: [scenario=paper_aperture]
+      curves: *curves
+  scales:
+    smoke: [figure.num_channels=4, "figure.distances=[2,20]", figure.bootstrap=50]
+    paper: [figure.num_channels=256, "figure.distances=[1,2,3,4,5,6,7,8,9,10,11,12,13,14,15,16,17,18,19,20]"]
+  notes:
+    - "The paper's users are K=32 or 4 here unspecified; K=4 (feasible ZF-type precoders) is used."
+
+hydra:
+  sweeper:
+    params:
+      figure.part: range(0,8)

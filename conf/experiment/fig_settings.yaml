@@ -1,0 +1,33 @@
+# @package _global_
+# Paper Fig. "settings": total throughput vs distance for N_i in {64, 128} x K in {4, 32}, I=2, M=8 (V.C).
+#   python -m ris_thz.figures only=[fig_settings]
+#   python -m ris_thz.figures -m +experiment=fig_settings scale=paper hydra/launcher=slurm
+hop: 2
+antennas: 8
+
+figure:
+  name: fig_settings
+  kind: distance
+  paper_ref: fig:settings
+  title: "Total throughput vs distance under different system settings (I=2, M=8)"
+  distances: [1, 10, 20]   # quick scale (paper scale below)
+  num_channels: 8
+  panels:
+    - label: "scenario=paper"
+      overrides: [scenario=paper]
+      curves: &curves
+        - {label: "DRL, N_i=64, K=4", method: drl, overrides: [ris_elements=64, users=4]}
+        - {label: "DRL, N_i=128, K=4", method: drl, overrides: [ris_elements=128, users=4]}
+        - {label: "DRL, N_i=64, K=32", method: drl, overrides: [ris_elements=64, users=32]}
+        - {label: "DRL, N_i=128, K=32", method: drl, overrides: [ris_elements=128, users=32]}
+    - label: "scenario=paper_aperture"
+      overrides: [scenario=paper_aperture]
+      curves: *curves
+  scales:
+    smoke: [figure.num_channels=4, "figure.distances=[2,20]", figure.bootstrap=50]
+    paper: [figure.num_channels=256, "figure.distances=[1,2,3,4,5,6,7,8,9,10,11,12,13,14,15,16,17,18,19,20]"]
+
+hydra:
+  sweeper:
+    params:
+      figure.part: range(0,8)

@@ -1,0 +1,60 @@
+# python -m ris_thz.figures [only=[fig_lr,fig_power]] [scale=quick|paper|smoke] [replot=DIR] [train overrides]
+# The paper's six figures (PNG + CSV + resolved configs + REPORT.md) into runs/figures/<date>/.
+# One figure = +experiment=<name> (conf/experiment/fig_*.yaml) on top of this file; schema:
+# ris_thz/experiments/config.py (FiguresConfig extends TrainConfig, so every training key works here).
+defaults:
+  - figures_schema
+  - scenario: paper          # literal reading of the paper; scenario=paper_aperture is the physical alternative
+  - env: default
+  - agent: ddpg
+  - network: paper
+  - budget: quick            # replaced by budget=<scale> unless given on the command line
+  - logger: csv
+  - _self_
+
+hop: 2            # I
+users: 4          # K
+antennas: 8       # M
+ris_elements: 64  # N_i
+tx_power_w: 10.0  # P_t [W]
+rician_k: 1.0     # K_H = K_g = K_w
+distance: 10.0    # d [m]
+lr: 1.0e-3        # mu_a = mu_c
+seed: 0
+device: cpu
+mode: online      # DRL runs learn on the evaluation channel set itself (ris_thz.train docstring)
+num_envs: 64
+eval_schemes: []  # the figures solve the classical schemes themselves, on the same channels
+
+only: []          # figure names; empty = all six
+scale: quick
+replot: null
+out_dir: null     # default runs/figures/<date>
+scenario_plots: true
+# Applied to every figure before its own figure.scales entry and the command line (which win).
+# quick: small actor/critic (64x64) and short runs so that all six figures fit in ~10 min on 2 CPU cores;
+# paper: the paper's networks (conf/network/paper.yaml) and budget (conf/budget/paper.yaml).
+scale_overrides:
+  smoke: ["network.actor_hidden=[32,32]", "network.critic_hidden=[32,32]", env.norm_samples=32,
+          budget.episodes=1, budget.episode_steps=12, budget.init_random_frames=16]
+  quick: ["network.actor_hidden=[64,64]", "network.critic_hidden=[64,64]", env.norm_samples=64,
+          budget.episodes=1, budget.episode_steps=40, budget.init_random_frames=160]
+  paper: []
+
+env:
+  phases_precoder: rzf  # only used by env.action_mode=phases; rzf works for K > M (zf_wf would be refused)
+
+logger:
+  log_interval: 1 # one metrics row per env step (the reward curves)
+
+hydra:
+  job:
+    chdir: false
+    config:
+      override_dirname:
+        exclude_keys: [out_dir, device, only, replot]
+  run:
+    dir: runs/figures/${now:%Y-%m-%d}
+  sweep:
+    dir: runs/multirun/figures/${now:%Y-%m-%d}/${now:%H-%M-%S}
+    subdir: ${hydra.job.num}_${hydra.job.override_dirname}

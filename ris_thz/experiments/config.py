@@ -1,0 +1,87 @@
+"""Schema of the figures app (``conf/figures.yaml``) and of one figure (``conf/experiment/fig_*.yaml``).
+
+A figure is a grid of *panels* x *curves*; each panel and each curve is a list of ordinary Hydra overrides
+applied on top of the figure's settings (``users=32``, ``scenario=paper_aperture``, ``hop=1`` ...), so every
+point of a figure is literally "the figures config + these overrides" and can be reproduced on the command line
+of ``ris_thz.train`` / ``ris_thz.evaluate``. A curve's ``method`` is a classical scheme name from
+:mod:`ris_thz.beamforming` (solved by :func:`ris_thz.evaluate.run_schemes`) or ``drl`` (a DDPG run of
+:func:`ris_thz.train.run` with the figure's ``drl_overrides``).
+
+``FiguresConfig`` extends :class:`ris_thz.config.TrainConfig`, so every training key (``agent``, ``budget``,
+``env`` ...) is valid here and the DRL runs are the figure config minus the figure-only keys.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any, Optional
+
+from hydra.core.config_store import ConfigStore
+from omegaconf import MISSING
+
+from ..config import TrainConfig
+
+KINDS = ("distance", "steps", "cdf")
+SCALES = ("smoke", "quick", "paper")
+
+
+@dataclass
+class CurveSpec:
+    """One line of a figure."""
+
+    label: str = MISSING  # legend text (say it when a scheme substitutes another one)
+    method: str = MISSING  # a ris_thz.beamforming scheme name, or "drl"
+    overrides: list[str] = field(default_factory=list)  # Hydra overrides, e.g. [hop=1]
+
+
+@dataclass
+class PanelSpec:
+    """One subplot: a setting shared by its curves."""
+
+    label: str = ""
+    overrides: list[str] = field(default_factory=list)  # e.g. [users=32, scenario=paper_aperture]
+    curves: list[CurveSpec] = field(default_factory=list)
+
+
+@dataclass
+class FigureConfig:
+    """One of the paper's figures (``conf/experiment/<name>.yaml`` fills it in)."""
+
+    name: str = MISSING
+    kind: str = "distance"  # distance: throughput vs d | steps: reward vs training step | cdf: CDF of rewards
+    title: str = ""
+    paper_ref: str = ""  # the paper's figure label, e.g. fig:comparison
+    panels: list[PanelSpec] = field(default_factory=list)
+    # distance figures
+    distances: list[float] = field(default_factory=list)  # classical schemes are solved at every one
+    drl_distances: list[float] = field(default_factory=list)  # DRL runs here only (empty: at every distance)
+    num_channels: int = 32  # held-out channels per distance (the same set for every curve of a panel)
+    channel_seed: int = 1234  # seed of that set (training uses the top-level `seed`)
+    threshold_gbps: float = 1.0  # coverage threshold
+    bootstrap: int = 1000  # resamples for the coverage CIs
+    solver_options: dict[str, Any] = field(default_factory=dict)  # per scheme, as in ris_thz.evaluate
+    # DRL runs (every kind)
+    drl_overrides: list[str] = field(default_factory=list)  # applied to every DRL run (mode=online, ...)
+    seeds: list[int] = field(default_factory=lambda: [0])  # training seeds per DRL curve (steps/cdf CI)
+    scales: dict[str, list[str]] = field(default_factory=dict)  # scale -> overrides applied before the CLI's
+    part: Optional[int] = None  # run only this (panel, curve) pair (flattened index): the multirun form
+    notes: list[str] = field(default_factory=list)  # modelling notes copied into REPORT.md
+
+
+@dataclass
+class FiguresConfig(TrainConfig):
+    """``python -m ris_thz.figures [only=[fig_lr]] [scale=quick] [replot=DIR] [any train override]``."""
+
+    figure: Optional[FigureConfig] = None  # set by +experiment=<name>
+    only: list[str] = field(default_factory=list)  # figure names; empty = all six
+    scale: str = "quick"  # smoke | quick | paper (selects the budget preset and the figure's `scales` entry)
+    replot: Optional[str] = None  # a figures dir: re-plot PNGs and REPORT.md from its CSVs, run nothing
+    scenario_plots: bool = True  # a scenario top view per panel
+    scale_overrides: dict[str, list[str]] = field(default_factory=dict)  # scale -> overrides for every figure
+
+
+def register_configs() -> None:
+    ConfigStore.instance().store(name="figures_schema", node=FiguresConfig)
+
+
+register_configs()

@@ -1,0 +1,178 @@
+"""PNG figures drawn from a figure dir's CSV + ``figure.json`` only (never from in-memory results).
+
+* ``distance``: throughput [Gbps] vs distance [m], log y axis, mean over channels with its 95 % CI band
+  (:func:`ris_thz.evaluate.summarize`), the 1 Gbps coverage threshold, one subplot per panel.
+* ``steps``: instant reward (thin) and running-average reward (thick) vs training step, mean over seeds with
+  the min-max range over seeds as band.
+* ``cdf``: empirical CDF of the average reward, pooled over seeds, with the min-max envelope of the per-seed
+  CDFs as band.
+"""
+
+from __future__ import annotations
+
+from collections import defaultdict
+from pathlib import Path
+
+import torch
+
+from ..evaluate import summarize
+from .runner import load_figure, slug
+
+
+def _plt():
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def distance_summary(rows: list[dict]) -> dict[str, dict[str, list[dict]]]:
+    """panel -> curve -> per-distance summaries (sorted by distance), via ris_thz.evaluate.summarize."""
+    out: dict[str, dict[str, list[dict]]] = defaultdict(dict)
+    by_panel: dict[str, list[dict]] = defaultdict(list)
+    for r in rows:
+        by_panel[r["panel"]].append({**r, "scheme": r["curve"]})
+    for panel, prow in by_panel.items():
+        per_curve: dict[str, list[dict]] = defaultdict(list)
+        for s in summarize(prow):
+            per_curve[s["scheme"]].append(s)
+        for curve, items in per_curve.items():
+            out[panel][curve] = sorted(items, key=lambda s: s["distance_m"])
+    return out
+
+
+def per_channel_matrix(rows: list[dict], panel: str, curve: str) -> tuple[list[float], torch.Tensor]:
+    """(distances, [n_channels, D] throughput in Gbps) of one curve, for the coverage bootstrap."""
+    cells = {(r["distance_m"], int(r["channel"])): r["throughput_gbps"] for r in rows
+             if r["panel"] == panel and r["curve"] == curve}
+    dists = sorted({d for d, _ in cells})
+    chans = sorted({c for _, c in cells})
+    x = torch.full((len(chans), len(dists)), float("nan"), dtype=torch.float64)
+    for (d, c), v in cells.items():
+        x[chans.index(c), dists.index(d)] = v
+    return dists, x
+
+
+def plot_distance(meta: dict, rows: list[dict], path: Path) -> Path:
+    plt = _plt()
+    fig_spec = meta["figure"]
+    summary = distance_summary(rows)
+    panels = [p["label"] for p in meta["panels"] if p["label"] in summary]
+    ncols = min(2, len(panels))
+    nrows = (len(panels) + ncols - 1) // ncols
+    fig, axes = plt.subplots(nrows, ncols, figsize=(6.2 * ncols, 4.4 * nrows), squeeze=False)
+    threshold = float(fig_spec.get("threshold_gbps", 1.0))
+    for ax, panel in zip(axes.flat, panels):
+        for curve, items in summary[panel].items():
+            d = [s["distance_m"] for s in items]
+            m = torch.tensor([s["mean_throughput_gbps"] for s in items])
+            ci = torch.tensor([s["ci95_throughput_gbps"] for s in items])
+            style = "--" if "reference" in curve or "without RIS" in curve else "-"
+            (line,) = ax.plot(d, m.tolist(), style, marker="o", ms=3, label=curve)
+            lo = (m - ci).clamp_min(1e-6)
+            ax.fill_between(d, lo.tolist(), (m + ci).tolist(), color=line.get_color(), alpha=0.2, lw=0)
+        ax.axhline(threshold, color="k", lw=0.8, ls=":", label=f"{threshold:g} Gbps (coverage threshold)")
+        ax.set_yscale("log")
+        ax.set_xlabel("transmission distance d [m]")
+        ax.set_ylabel("total throughput [Gbps]")
+        ax.set_title(panel, fontsize=9)
+        ax.grid(alpha=0.3, which="both")
+        ax.legend(fontsize=7, loc="best")
+    for ax in list(axes.flat)[len(panels):]:
+        ax.axis("off")
+    n = int(max(r["channel"] for r in rows)) + 1
+    fig.suptitle(f"{fig_spec['title']}\n(mean over {n} channels, band: 95 % CI; scale={meta['scale']})", fontsize=10)
+    return _save(fig, plt, path)
+
+
+def steps_series(rows: list[dict], key: str) -> dict[str, dict[str, tuple[list[int], torch.Tensor]]]:
+    """panel -> curve -> (steps, [seeds, steps] values of ``key``), truncated to the common step range."""
+    acc: dict[tuple[str, str], dict[int, dict[int, float]]] = defaultdict(lambda: defaultdict(dict))
+    for r in rows:
+        acc[(r["panel"], r["curve"])][int(r["seed"])][int(r["step"])] = r[key]
+    out: dict[str, dict[str, tuple[list[int], torch.Tensor]]] = defaultdict(dict)
+    for (panel, curve), seeds in acc.items():
+        common = sorted(set.intersection(*(set(s) for s in seeds.values())))
+        vals = torch.tensor([[seeds[s][t] for t in common] for s in sorted(seeds)], dtype=torch.float64)
+        out[panel][curve] = (common, vals)
+    return out
+
+
+def plot_steps(meta: dict, rows: list[dict], path: Path) -> Path:
+    plt = _plt()
+    spec = meta["figure"]
+    avg = steps_series(rows, "average_reward")
+    inst = steps_series(rows, "reward")
+    panels = list(avg)
+    fig, axes = plt.subplots(1, len(panels), figsize=(7.0 * len(panels), 4.6), squeeze=False)
+    show_instant = spec["name"] != "fig_lr"  # the paper's learning-rate figure shows average rewards only
+    for ax, panel in zip(axes.flat, panels):
+        for curve, (steps, v) in avg[panel].items():
+            (line,) = ax.plot(steps, v.mean(0).tolist(), lw=2, label=f"{curve}: average reward")
+            if v.shape[0] > 1:
+                ax.fill_between(steps, v.min(0).values.tolist(), v.max(0).values.tolist(), color=line.get_color(),
+                                alpha=0.2, lw=0)
+            if show_instant:
+                s_i, vi = inst[panel][curve]
+                ax.plot(s_i, vi.mean(0).tolist(), lw=0.6, alpha=0.6, color=line.get_color(),
+                        label=f"{curve}: instant reward")
+        ax.set_xlabel("training step t (one step = all online channels once)")
+        ax.set_ylabel("reward = sum rate [bit/s/Hz]")
+        ax.set_title(panel, fontsize=9)
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=7, loc="best")
+    nseeds = len({int(r["seed"]) for r in rows})
+    fig.suptitle(f"{spec['title']}\n(mean over {nseeds} seed(s); band: min-max over seeds; scale={meta['scale']})",
+                 fontsize=10)
+    return _save(fig, plt, path)
+
+
+def ecdf(values: torch.Tensor, grid: torch.Tensor) -> torch.Tensor:
+    """Empirical CDF of ``values`` [n] at ``grid`` [G] (batched: values [S, n] -> [S, G])."""
+    return (values.unsqueeze(-1) <= grid).double().mean(dim=-2)
+
+
+def plot_cdf(meta: dict, rows: list[dict], path: Path) -> Path:
+    plt = _plt()
+    spec = meta["figure"]
+    series = steps_series(rows, "average_reward")
+    panels = list(series)
+    fig, axes = plt.subplots(1, len(panels), figsize=(7.0 * len(panels), 4.6), squeeze=False)
+    for ax, panel in zip(axes.flat, panels):
+        for curve, (_, v) in series[panel].items():
+            grid = torch.linspace(float(v.min()), float(v.max()), 200, dtype=torch.float64)
+            pooled = ecdf(v.reshape(-1), grid)
+            (line,) = ax.plot(grid.tolist(), pooled.tolist(), label=curve)
+            if v.shape[0] > 1:
+                per_seed = ecdf(v, grid)  # [seeds, G]
+                ax.fill_between(grid.tolist(), per_seed.min(0).values.tolist(), per_seed.max(0).values.tolist(),
+                                color=line.get_color(), alpha=0.2, lw=0)
+        ax.set_xlabel("average reward [bit/s/Hz]")
+        ax.set_ylabel("CDF")
+        ax.set_title(panel, fontsize=9)
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=7, loc="best")
+    fig.suptitle(f"{spec['title']}\n(samples: average reward at every training step; band: min-max of per-seed "
+                 f"CDFs; scale={meta['scale']})", fontsize=10)
+    return _save(fig, plt, path)
+
+
+def _save(fig, plt, path: Path) -> Path:
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+    return path
+
+
+PLOTTERS = {"distance": plot_distance, "steps": plot_steps, "cdf": plot_cdf}
+
+
+def plot_figure(fig_dir: Path) -> Path:
+    """Re-draw ``<fig_dir>/<name>.png`` from the files in ``fig_dir``."""
+    meta, rows = load_figure(fig_dir)
+    name = meta["figure"]["name"]
+    return PLOTTERS[meta["figure"]["kind"]](meta, rows, Path(fig_dir) / f"{slug(name)}.png")

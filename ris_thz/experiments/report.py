@@ -1,0 +1,367 @@
+"""REPORT.md: per figure the settings, modelling assumptions, the paper's claims, our numbers and a verdict.
+
+Everything is computed from the figure dirs' CSV + ``figure.json`` (as the plots are). Verdict vocabulary:
+
+* **holds** -- same direction and a magnitude within a factor 2 of the paper's number (or the stated ordering
+  holds everywhere);
+* **partly** -- same direction, magnitude off by more than 2x (and a bootstrap CI excluding zero), or the ordering
+  holds in most but not all cases;
+* **does not hold** -- opposite direction / ordering violated in most cases;
+* **not testable** -- the curves never cross the threshold inside the sampled distances (coverage censored),
+  so the range claim cannot be measured in this setting (the reason is printed).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from pathlib import Path
+
+import torch
+
+from .coverage import NEVER, estimate_ranges, range_gain
+from .plotting import distance_summary, per_channel_matrix, steps_series
+from .runner import load_figure, slug
+
+HOLDS, PARTLY, FAILS, UNTESTABLE = "holds", "partly", "does not hold", "not testable"
+
+
+def _claim(claim: str, ours: str, verdict: str) -> dict:
+    return {"claim": claim, "ours": ours, "verdict": verdict}
+
+
+def magnitude_verdict(measured: float, claimed: float) -> str:
+    """holds within a factor 2 of the claim (same sign), partly with the same sign, else does not hold."""
+    if not math.isfinite(measured):
+        return UNTESTABLE
+    if measured <= 0 < claimed:
+        return FAILS
+    ratio = measured / claimed
+    return HOLDS if 0.5 <= ratio <= 2.0 else PARTLY
+
+
+def ordering_verdict(ok: int, total: int) -> str:
+    if total == 0:
+        return UNTESTABLE
+    if ok == total:
+        return HOLDS
+    return PARTLY if ok > total / 2 else FAILS
+
+
+def find_curve(curves, *needles: str) -> str | None:
+    for c in curves:
+        if all(n.lower() in c.lower() for n in needles):
+            return c
+    return None
+
+
+# ---- coverage tables ---------------------------------------------------------------------------------
+def coverage_rows(meta: dict, rows: list[dict]) -> list[dict]:
+    """Per panel x curve: coverage range at the threshold with bootstrap CI (each curve on its own grid)."""
+    spec = meta["figure"]
+    thr = float(spec.get("threshold_gbps", 1.0))
+    out = []
+    for panel, curves in distance_summary(rows).items():
+        for curve in curves:
+            dists, x = per_channel_matrix(rows, panel, curve)
+            est = estimate_ranges(dists, x.unsqueeze(0), thr,
+                                  int(spec.get("bootstrap", 1000)), seed=0)[0]
+            out.append({"panel": panel, "curve": curve, "estimate": est, "d_min": dists[0], "d_max": dists[-1],
+                        "text": est.describe(dists[0], dists[-1])})
+    return out
+
+
+def gain(meta: dict, rows: list[dict], panel: str, a: str, b: str) -> dict:
+    """Range gain of curve a over b at the threshold, on the distances both were evaluated at (paired)."""
+    spec = meta["figure"]
+    da, xa = per_channel_matrix(rows, panel, a)
+    db, xb = per_channel_matrix(rows, panel, b)
+    common = [d for d in da if d in db]
+    xa = xa[:, [da.index(d) for d in common]]
+    xb = xb[:, [db.index(d) for d in common]]
+    n = min(xa.shape[0], xb.shape[0])
+    return range_gain(common, xa[:n], xb[:n], float(spec.get("threshold_gbps", 1.0)),
+                      int(spec.get("bootstrap", 1000)), seed=0)
+
+
+def _gain_claim(meta, rows, panel, a, b, claimed: float, text: str) -> dict:
+    if a is None or b is None:
+        return _claim(text, "curves missing", UNTESTABLE)
+    g = gain(meta, rows, panel, a, b)
+    verdict = UNTESTABLE if g["kind"] == "undefined" else magnitude_verdict(g["gain"], claimed)
+    if verdict == PARTLY and g["ci_low"] <= 0.0:
+        verdict = FAILS  # the bootstrap CI includes no gain at all
+    if g["kind"] == "lower_bound" and verdict == PARTLY and g["gain"] < claimed:
+        verdict = UNTESTABLE  # a lower bound below the claim says nothing
+    return _claim(text, f"{a} vs {b}: {g['describe']}", verdict)
+
+
+def _mean_over_common(summary_panel: dict, a: str, b: str) -> tuple[list[float], torch.Tensor, torch.Tensor]:
+    sa = {s["distance_m"]: s["mean_throughput_gbps"] for s in summary_panel[a]}
+    sb = {s["distance_m"]: s["mean_throughput_gbps"] for s in summary_panel[b]}
+    common = sorted(set(sa) & set(sb))
+    return common, torch.tensor([sa[d] for d in common]), torch.tensor([sb[d] for d in common])
+
+
+# ---- per figure ---------------------------------------------------------------------------------------
+def assess_comparison(meta: dict, rows: list[dict]) -> list[dict]:
+    out = []
+    summary = distance_summary(rows)
+    for panel, curves in summary.items():
+        base = find_curve(curves, "without RIS")
+        two = find_curve(curves, "DRL", "two hops")
+        one = find_curve(curves, "DRL", "single hop")
+        ao1 = find_curve(curves, "AO", "single hop")
+        out.append(_gain_claim(meta, rows, panel, two, base, 0.50,
+                               f"[{panel}] two-hop DRL ~ +50 % coverage range vs ZF without RIS at 1 Gbps"))
+        out.append(_gain_claim(meta, rows, panel, two, one, 0.14,
+                               f"[{panel}] two-hop DRL ~ +14 % coverage range vs single hop at 1 Gbps"))
+        if two and base:
+            d, t2, tb = _mean_over_common(curves, two, base)
+            gap = t2 - tb
+            ratio = (t2 / tb.clamp_min(1e-12))
+            # the gap must grow in absolute terms (Gbps) *and* relative terms (ratio) to count as "holds"
+            grows_abs = bool(gap[-1] > gap[0]) and bool((gap[1:] > gap[:-1]).all())
+            grows_rel = bool(ratio[-1] > ratio[0]) and bool((ratio[1:] > ratio[:-1]).all())
+            verdict = HOLDS if grows_abs and grows_rel else (PARTLY if grows_abs or grows_rel else FAILS)
+            if float(ratio[-1]) < 1.05:
+                verdict = FAILS  # at the largest distance two-hop DRL is not (>= 5 %) ahead: no gap to speak of
+            out.append(_claim(f"[{panel}] the gap (two-hop DRL minus no-RIS baseline) grows with distance",
+                              "gap [Gbps] at d=" + ", ".join(f"{x:g}" for x in d) + ": "
+                              + ", ".join(f"{g:+.3g}" for g in gap.tolist())
+                              + "; ratio " + ", ".join(f"{r:.3g}" for r in ratio.tolist()), verdict))
+        if ao1 and one:
+            d, ta, td = _mean_over_common(curves, ao1, one)
+            r = float((ta / td.clamp_min(1e-12)).mean())
+            verdict = HOLDS if 1.0 <= r <= 1.2 else (PARTLY if r > 1.2 else FAILS)
+            out.append(_claim(f"[{panel}] AO single hop is a little better than DRL single hop",
+                              f"mean AO/DRL throughput ratio {r:.3f} over d={d}", verdict))
+        if two:
+            others = [c for c in curves if c != two and "reference" not in c]
+            wins = total = 0
+            for c in others:
+                d, t2, tc = _mean_over_common(curves, two, c)
+                wins += int((t2 >= tc).sum())
+                total += len(d)
+            out.append(_claim(f"[{panel}] two-hop DRL nearly always gives the best throughput",
+                              f"best (>= each benchmark) in {wins}/{total} (benchmark, distance) pairs",
+                              ordering_verdict(wins, total)))
+    return out
+
+
+def _label_value(label: str, key: str) -> str | None:
+    for part in label.replace(",", " ").split():
+        if part.startswith(key + "="):
+            return part.split("=", 1)[1]
+    return None
+
+
+def assess_settings(meta: dict, rows: list[dict]) -> list[dict]:
+    out = []
+    summary = distance_summary(rows)
+    for panel, curves in summary.items():
+        for k in ("4", "32"):
+            a = find_curve(curves, "N_i=128", f"K={k}")
+            b = find_curve(curves, "N_i=64", f"K={k}")
+            out.append(_gain_claim(meta, rows, panel, a, b, 0.38,
+                                   f"[{panel}] N_i 64 -> 128 gives ~ +38 % transmission distance (K={k})"))
+        means = {c: sum(s["mean_throughput_gbps"] for s in items) / len(items) for c, items in curves.items()}
+        pairs = []
+        for k in ("4", "32"):
+            a, b = find_curve(curves, "N_i=128", f"K={k}"), find_curve(curves, "N_i=64", f"K={k}")
+            if a and b:
+                pairs.append((a, b))
+        for n in ("64", "128"):
+            a, b = find_curve(curves, f"N_i={n}", "K=32"), find_curve(curves, f"N_i={n}", "K=4")
+            if a and b:
+                pairs.append((a, b))
+        ok = sum(means[a] > means[b] for a, b in pairs)
+        out.append(_claim(f"[{panel}] larger RISs and more users give higher total throughput",
+                          "; ".join(f"{a} {means[a]:.3g} vs {b} {means[b]:.3g} Gbps (mean over d)" for a, b in pairs),
+                          ordering_verdict(ok, len(pairs))))
+    return out
+
+
+def convergence_step(steps: list[int], avg: torch.Tensor, tol: float = 0.05) -> int:
+    """First step after which the running-average reward stays within ``tol`` of its final value."""
+    final = float(avg[-1])
+    outside = ((avg - final).abs() > tol * abs(final)).nonzero()
+    return steps[int(outside[-1]) + 1] if outside.numel() and int(outside[-1]) + 1 < len(steps) else (
+        steps[0] if not outside.numel() else steps[-1])
+
+
+def assess_power(meta: dict, rows: list[dict]) -> list[dict]:
+    out = []
+    for panel, curves in steps_series(rows, "average_reward").items():
+        order = sorted(curves, key=lambda c: float(_label_value(c, "P_t") or 0))
+        finals = {c: float(curves[c][1].mean(0)[-1]) for c in order}
+        ok = sum(finals[a] < finals[b] for a, b in zip(order, order[1:]))
+        out.append(_claim(f"[{panel}] instant and average rewards increase with P_t",
+                          ", ".join(f"{c}: {finals[c]:.3f}" for c in order) + " bit/s/Hz (final average reward)",
+                          ordering_verdict(ok, len(order) - 1)))
+        conv = {c: convergence_step(curves[c][0], curves[c][1].mean(0)) for c in order}
+        lo, hi = order[0], order[-1]
+        verdict = HOLDS if conv[lo] < conv[hi] else FAILS
+        out.append(_claim(f"[{panel}] converges faster at low power ({lo}) than at high power ({hi})",
+                          ", ".join(f"{c}: step {conv[c]}" for c in order)
+                          + " (running average within 5 % of its final value from then on)", verdict))
+    return out
+
+
+def assess_cdf(meta: dict, rows: list[dict]) -> list[dict]:
+    out = []
+    for panel, curves in steps_series(rows, "average_reward").items():
+        med = {c: float(v.reshape(-1).median()) for c, (_, v) in curves.items()}
+        p_pairs, n_pairs = [], []
+        for c in curves:
+            n, k, p = (_label_value(c, "N_i"), _label_value(c, "K"), _label_value(c, "P_t"))
+            hi_p = find_curve(curves, f"N_i={n},", f"K={k},", "P_t=30")
+            if p == "5" and hi_p:
+                p_pairs.append((hi_p, c))
+            hi_n = find_curve(curves, "N_i=64,", f"K={k},", f"P_t={p} ")
+            if n == "32" and hi_n:
+                n_pairs.append((hi_n, c))
+        ok_p = sum(med[a] > med[b] for a, b in p_pairs)
+        ok_n = sum(med[a] > med[b] for a, b in n_pairs)
+        out.append(_claim(f"[{panel}] average rewards are larger with higher transmit power",
+                          f"median higher at 30 W in {ok_p}/{len(p_pairs)} (N_i, K) pairs; medians: "
+                          + ", ".join(f"{c}: {m:.3g}" for c, m in med.items()), ordering_verdict(ok_p, len(p_pairs))))
+        out.append(_claim(f"[{panel}] average rewards are larger with more RIS elements (N_i 32 -> 64)",
+                          f"median higher at N_i=64 in {ok_n}/{len(n_pairs)} (K, P_t) pairs",
+                          ordering_verdict(ok_n, len(n_pairs))))
+    return out
+
+
+def assess_rician(meta: dict, rows: list[dict]) -> list[dict]:
+    out = []
+    for panel, curves in distance_summary(rows).items():
+        means = {c: sum(s["mean_throughput_gbps"] for s in items) / len(items) for c, items in curves.items()}
+        pairs = []
+        for i in ("1", "2"):
+            a, b = find_curve(curves, f"I={i},", "=10"), find_curve(curves, f"I={i},", "=1")
+            if a and b and a != b:
+                pairs.append((a, b))
+        ok = sum(means[a] > means[b] for a, b in pairs)
+        out.append(_claim(f"[{panel}] a larger Rician factor (1 -> 10) gives higher throughput",
+                          "; ".join(f"{a} {means[a]:.3g} vs {b} {means[b]:.3g} Gbps (mean over d)" for a, b in pairs),
+                          ordering_verdict(ok, len(pairs))))
+        best = max(means, key=means.get)
+        want = find_curve(curves, "I=2,", "=10")
+        out.append(_claim(f"[{panel}] I=2 with K-factor 10 is the highest curve",
+                          f"highest mean: {best} ({means[best]:.3g} Gbps)", HOLDS if best == want else FAILS))
+    return out
+
+
+def assess_lr(meta: dict, rows: list[dict]) -> list[dict]:
+    out = []
+    for panel, curves in steps_series(rows, "average_reward").items():
+        finals = {c: float(v.mean(0)[-1]) for c, (_, v) in curves.items()}
+        best = max(finals, key=finals.get)
+        spread = (max(finals.values()) - min(finals.values())) / max(abs(max(finals.values())), 1e-12)
+        verdict = HOLDS if "1e-3" in best else FAILS
+        out.append(_claim(f"[{panel}] lr = 1e-3 gives the best average reward; 1e-2 and 1e-5 are worse",
+                          ", ".join(f"{c}: {v:.4g}" for c, v in finals.items())
+                          + f" (final average reward; spread {100 * spread:.2g} %)", verdict))
+    return out
+
+
+ASSESSORS: dict[str, Callable] = {
+    "fig_comparison": assess_comparison, "fig_settings": assess_settings, "fig_power": assess_power,
+    "fig_cdf": assess_cdf, "fig_rician": assess_rician, "fig_lr": assess_lr,
+}
+
+
+# ---- the document --------------------------------------------------------------------------------------
+def figure_section(fig_dir: Path) -> tuple[str, list[dict]]:
+    meta, rows = load_figure(fig_dir)
+    spec = meta["figure"]
+    name = spec["name"]
+    lines = [f"## {name} — {spec['title']}", "",
+             f"![{name}]({name}/{slug(name)}.png)", "",
+             f"Paper: `{spec.get('paper_ref', '')}`. Data: `{name}/{meta['csv']}`; resolved configs: "
+             f"`{name}/config.yaml`, `{name}/configs/`; scenario top views: `{name}/scenario_*.png`. "
+             f"Wall time {meta['wall_s']:.0f} s (scale={meta['scale']}).", "", "**Settings and assumptions**", ""]
+    k = meta["knobs"]
+    lines.append(f"- base knobs: I={k['hop']}, K={k['users']}, M={k['antennas']}, N_i={k['ris_elements']}, "
+                 f"P_t={k['tx_power_w']} W, K-factor={k['rician_k']}, lr={k['lr']} (panels/curves override these)")
+    for p in meta["panels"]:
+        s = p["scenario"]
+        block = (f"direct link blocked with probability {s['blockage_probability']}" if s["blockage_probability"]
+                 else f"direct link extra loss {s['direct_blockage_db']:g} dB")
+        lines.append(f"- panel *{p['label']}*: scenario `{s['name']}`, RIS elements `{s['element_model']}`, {block}, "
+                     f"noise figure {s['noise_figure_db']:g} dB, placement `{s['placement']}`, "
+                     f"{s['wavefront']} wavefront, {s['small_scale']} fading, "
+                     f"{s['frequency_hz'] / 1e9:g} GHz / {s['bandwidth_hz'] / 1e9:g} GHz")
+    b = meta["budget"]
+    agent = meta.get("agent", {"name": "?", "gamma": "?"})
+    env = meta["env"]
+    action = (f"action mode `{env['action_mode']}`"
+              + (f" (actor outputs the phases, precoder `{env.get('phases_precoder')}` in closed form)"
+                 if env["action_mode"] == "phases" else " (actor outputs F and every Phi_i, the paper's)"))
+    drl_line = (f"- DRL: DDPG `agent={agent['name']}` (gamma {agent['gamma']}, `ris_thz.train.run`), "
+                f"mode `{meta['mode']}` (learns on the evaluation channel set "
+                f"itself; result per channel = best feasible action within the budget), budget "
+                f"{b['episodes']} episode(s) x {b['episode_steps']} steps, {b['init_random_frames']} random frames, "
+                f"networks actor {meta['network']['actor_hidden']} / critic {meta['network']['critic_hidden']}, "
+                f"{action}, init `{env['init']}`")
+    if spec["kind"] == "distance":
+        drl_d = spec.get("drl_distances") or spec.get("distances")
+        drl_line += (f"; one run per distance at d = {drl_d} m (classical schemes at d = {spec['distances']} m), "
+                     f"{spec['num_channels']} channels per distance")
+    else:
+        drl_line += f"; seeds {spec['seeds']}, {spec['num_channels']} online channels"
+    lines.append(drl_line)
+    if spec.get("solver_options"):
+        lines.append(f"- classical solver options: `{spec['solver_options']}`")
+    for note in spec.get("notes", []):
+        lines.append(f"- {note}")
+    if spec["kind"] == "distance":
+        lines += ["", f"**Coverage range at {spec.get('threshold_gbps', 1.0):g} Gbps** (linear interpolation; "
+                      f"95 % bootstrap CI over channels, {spec.get('bootstrap', 1000)} resamples)", "",
+                  "| panel | curve | range |", "|---|---|---|"]
+        lines += [f"| {c['panel']} | {c['curve']} | {c['text']} |" for c in coverage_rows(meta, rows)]
+    claims = ASSESSORS.get(name, lambda m, r: [])(meta, rows)
+    lines += ["", "**Paper's claims vs ours**", "", "| claim (paper) | ours (measured) | verdict |", "|---|---|---|"]
+    lines += [f"| {c['claim']} | {c['ours']} | **{c['verdict']}** |" for c in claims]
+    return "\n".join(lines) + "\n", [{"figure": name, **c} for c in claims]
+
+
+PREAMBLE = """# Reproduction report: Huang et al., multi-hop RIS THz, DRL hybrid beamforming
+
+Generated by `python -m ris_thz.figures` (scale **{scale}**) from the CSVs in this directory; re-create the PNGs
+and this file without re-running anything with `python -m ris_thz.figures replot={dir}`.
+
+## Physics in plain words (read first)
+
+- **The literal `paper` scenario (isotropic-element per-hop Friis, direct link unblocked) is dominated by the
+  direct BS-user link.** A 10 m direct link gives ~28 dB SNR, a single 128-element RIS at 5+5 m about -12 dB
+  and two isotropic RIS hops about -76 dB (physics reference, single user): RIS paths add almost nothing and
+  two hops are hopeless; where every curve stays above 1 Gbps over 1-20 m the coverage claims are reported as
+  *not testable* (see the coverage tables).
+- `scenario=paper_aperture` (physical element aperture (2 lambda)^2, ~34 dB per surface better, and a direct link
+  attenuated by 40 dB) is the physically motivated alternative where the RIS chain matters.
+- The paper's K=32 > M=8 makes zero forcing infeasible; the K=32 panels substitute RZF (named in the legend),
+  and K=4 panels are the feasible variant with the paper's ZF.
+- DRL at quick scale is a few hundred env steps per run on 2 shared CPU cores, against the paper's 5000 x 20000:
+  read DRL curves as "what a short online DDPG run finds", not as the paper's converged agent.
+
+## Summary: claim -> ours -> verdict
+
+| figure | claim (paper) | ours (measured) | verdict |
+|---|---|---|---|
+"""
+
+
+def write_report(root: Path, fig_dirs: list[Path], scale: str) -> Path:
+    from ..rundir import write_text_atomic
+
+    sections, claims = [], []
+    for d in fig_dirs:
+        text, c = figure_section(d)
+        sections.append(text)
+        claims += c
+    head = PREAMBLE.format(scale=scale, dir=root)
+    table = "".join(f"| {c['figure']} | {c['claim']} | {c['ours']} | **{c['verdict']}** |\n" for c in claims)
+    path = Path(root) / "REPORT.md"
+    write_text_atomic(path, head + table + "\n" + "\n".join(sections))
+    return path

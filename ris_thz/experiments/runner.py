@@ -1,0 +1,305 @@
+"""Run one figure: compose each (panel, curve) config, solve / train, write the CSV behind the figure.
+
+Three figure kinds, three CSVs (the plotting and report code read only these files and ``figure.json``):
+
+* ``distance`` -> ``results.csv``: one row per panel x curve x distance x channel (``throughput_gbps``...).
+  Classical curves: :func:`ris_thz.evaluate.run_schemes` on :func:`ris_thz.evaluate.held_out_channels`.
+  DRL curves: one ``mode=online`` run of :func:`ris_thz.train.run` per distance; it learns on exactly the same
+  seeded channel set (``seed + budget.eval_seed_offset``, ``budget.eval_channels = figure.num_channels``) and its
+  per-channel result is the best feasible action found within the budget (``checkpoint.pt``'s tracker).
+* ``steps`` -> ``curves.csv``: the training reward curves (``metrics.csv`` of each run), one row per
+  panel x curve x seed x step with the instant reward and the running average (paper eq. Prob:Stepsize1).
+* ``cdf`` -> ``samples.csv``: the values whose CDF is drawn (the average reward at every step of each run:
+  the paper's average_reward(L_i) for L_i = 1..L), one row per panel x curve x seed x step.
+"""
+
+from __future__ import annotations
+
+import csv
+import dataclasses
+import json
+import re
+import time
+from pathlib import Path
+from typing import Any
+
+import torch
+from omegaconf import DictConfig, OmegaConf, open_dict
+from tqdm.auto import tqdm
+
+from ..channel import tx_power_w
+from ..config import CONF_DIR, TrainConfig
+from ..evaluate import held_out_channels, resolve_device, run_schemes, scenario_from_cfg
+from ..rundir import atomic_path, write_json_atomic, write_text_atomic
+from .config import KINDS
+
+CSV_NAMES = {"distance": "results.csv", "steps": "curves.csv", "cdf": "samples.csv"}
+CSV_FIELDS = {
+    "distance": ["panel", "curve", "method", "distance_m", "channel", "sum_rate", "throughput_gbps",
+                 "solve_time_ms"],
+    "steps": ["panel", "curve", "seed", "step", "reward", "average_reward"],
+    "cdf": ["panel", "curve", "seed", "step", "average_reward"],
+}
+TRAIN_KEYS = tuple(f.name for f in dataclasses.fields(TrainConfig))  # what a DRL run keeps of a figure config
+
+
+def slug(text: str) -> str:
+    """File-name-safe form of a label: ``"K=32, scenario=paper"`` -> ``K-32_scenario-paper``."""
+    return re.sub(r"[^A-Za-z0-9.+-]+", "_", text.replace("=", "-")).strip("_") or "x"
+
+
+# ---- composition -------------------------------------------------------------------------------------
+def compose(overrides: list[str]) -> DictConfig:
+    """``conf/figures.yaml`` composed with ``overrides`` (works inside and outside a @hydra.main app)."""
+    from hydra import compose as hydra_compose
+    from hydra import initialize_config_dir
+    from hydra.core.global_hydra import GlobalHydra
+
+    from . import config as _schema  # noqa: F401  (registers figures_schema)
+
+    if GlobalHydra.instance().is_initialized():
+        return hydra_compose("figures", overrides=list(overrides))
+    with initialize_config_dir(config_dir=CONF_DIR, version_base=None):
+        return hydra_compose("figures", overrides=list(overrides))
+
+
+def compose_figure(name: str, scale: str, cli_overrides: list[str] = ()) -> DictConfig:
+    """A figure's config: ``+experiment=name``, then ``budget=<scale>`` and the figure's ``scales[scale]``
+    overrides, then the command line's (which therefore win)."""
+    base = [f"+experiment={name}", f"scale={scale}"]
+    cfg = compose(base + list(cli_overrides))
+    if cfg.figure is None:
+        raise ValueError(f"experiment {name!r} defines no `figure:` block")
+    return compose(base + scale_overrides(cfg, scale, cli_overrides) + list(cli_overrides))
+
+
+def scale_overrides(cfg: DictConfig, scale: str, cli_overrides) -> list[str]:
+    """``budget=<scale>`` (unless the command line picks a budget), the app's ``scale_overrides[scale]`` (every
+    figure) and the figure's own ``figure.scales[scale]``, in that order."""
+    out = [] if any(o.startswith("budget=") for o in cli_overrides) else [f"budget={scale}"]
+    return out + list(cfg.scale_overrides.get(scale, [])) + list(cfg.figure.scales.get(scale, []))
+
+
+def tasks(fig) -> list[tuple[int, Any, Any]]:
+    """The flattened (panel, curve) grid as ``(part index, panel, curve)``; ``figure.part`` selects one."""
+    out = [(0, p, c) for p in fig.panels for c in p.curves]
+    out = [(i, p, c) for i, (_, p, c) in enumerate(out)]
+    if fig.part is not None:
+        if not 0 <= fig.part < len(out):
+            raise ValueError(f"figure.part: expected 0..{len(out) - 1} for {fig.name}, got {fig.part}")
+        out = [out[fig.part]]
+    return out
+
+
+def point_config(base_overrides: list[str], panel, curve) -> DictConfig:
+    """The figure config with the panel's and the curve's overrides (in that order) applied."""
+    return compose(list(base_overrides) + list(panel.overrides) + list(curve.overrides))
+
+
+def train_config(cfg: DictConfig, extra: dict[str, Any]) -> DictConfig:
+    """The figure config as a :class:`TrainConfig` (figure-only keys dropped, interpolations kept) + ``extra``."""
+    keys = [k for k in cfg.keys() if k in TRAIN_KEYS]
+    tc = OmegaConf.merge(OmegaConf.structured(TrainConfig), OmegaConf.masked_copy(cfg, keys))
+    with open_dict(tc):
+        for dotted, value in extra.items():
+            OmegaConf.update(tc, dotted, value, merge=False)
+    return tc
+
+
+# ---- CSV helpers ------------------------------------------------------------------------------------
+def write_csv(path: Path, fields: list[str], rows: list[dict]) -> None:
+    with atomic_path(path) as tmp, open(tmp, "w", newline="") as fh:
+        writer = csv.DictWriter(fh, fieldnames=fields, extrasaction="ignore")
+        writer.writeheader()
+        writer.writerows(rows)
+
+
+def read_csv(path: Path) -> list[dict]:
+    """Rows of one of our CSVs with numbers converted back (labels stay strings)."""
+    text_fields = {"panel", "curve", "method"}
+    with open(path, newline="") as fh:
+        return [{k: (v if k in text_fields else float(v)) for k, v in row.items()} for row in csv.DictReader(fh)]
+
+
+# ---- DRL -------------------------------------------------------------------------------------------
+def run_drl(cfg: DictConfig, out_dir: Path, *, distance: float | None, seed: int, num_channels: int) -> dict:
+    """One ``mode=online`` training run (the figure's ``drl_overrides`` already applied to ``cfg``).
+
+    Returns ``{"best_sum_rate": [n] per-channel best feasible sum rate, "metrics": metrics.csv rows}``.
+    """
+    from ..checkpoint import CHECKPOINT_NAME, load_checkpoint
+    from ..train import run as train_run
+
+    extra: dict[str, Any] = {"seed": seed, "budget.eval_channels": num_channels, "eval_schemes": []}
+    if distance is not None:
+        extra["distance"] = float(distance)
+    tc = train_config(cfg, extra)
+    train_run(tc, out_dir, progress=False)
+    state = load_checkpoint(out_dir / CHECKPOINT_NAME)
+    best = torch.as_tensor(state["best"]["sum_rate"], dtype=torch.float64).cpu()
+    metrics = read_csv(out_dir / "metrics.csv") if (out_dir / "metrics.csv").exists() else []
+    return {"best_sum_rate": best, "metrics": metrics}
+
+
+def drl_config(point_cfg_overrides: list[str], fig) -> DictConfig:
+    return compose(point_cfg_overrides + list(fig.drl_overrides))
+
+
+# ---- the three kinds --------------------------------------------------------------------------------
+def run_distance(base: list[str], cfg: DictConfig, out: Path, bar) -> list[dict]:
+    fig = cfg.figure
+    device = resolve_device(cfg.device)
+    drl_d = [float(d) for d in (fig.drl_distances or fig.distances)]
+    rows: list[dict] = []
+    options = OmegaConf.to_container(fig.solver_options, resolve=True) if fig.solver_options else {}
+    for part, panel, curve in tasks(fig):
+        overrides = list(base) + list(panel.overrides) + list(curve.overrides)
+        pcfg = compose(overrides)
+        save_point_config(out, panel, curve, pcfg)
+        scenario = scenario_from_cfg(pcfg.scenario)
+        channel_seed = int(pcfg.seed) + int(pcfg.budget.eval_seed_offset)  # the online DRL runs' channel set
+        distances = drl_d if curve.method == "drl" else [float(d) for d in fig.distances]
+        for d in distances:
+            bar.set_postfix_str(f"{panel.label[:30]} | {curve.label[:28]} | d={d:g} m")
+            sc = dataclasses.replace(scenario, distance_m=d)
+            if curve.method == "drl":
+                run_dir = out / "drl" / slug(panel.label) / slug(curve.label) / f"d{d:g}"
+                t0 = time.perf_counter()
+                res = run_drl(compose(overrides + list(fig.drl_overrides)), run_dir, distance=d,
+                              seed=int(pcfg.seed), num_channels=int(fig.num_channels))
+                ms = 1e3 * (time.perf_counter() - t0) / int(fig.num_channels)
+                rate = res["best_sum_rate"]
+                new = [{"distance_m": d, "scheme": "drl", "channel": b, "sum_rate": float(rate[b]),
+                        "throughput_gbps": float(rate[b]) * sc.bandwidth_hz / 1e9, "solve_time_ms": ms}
+                       for b in range(rate.numel())]
+            else:
+                channels = held_out_channels(sc, int(fig.num_channels), channel_seed, device)
+                new = run_schemes(channels, [curve.method], power=tx_power_w(sc), bandwidth_hz=sc.bandwidth_hz,
+                                  solver_options=options, seed=channel_seed, distance_m=d)
+            for r in new:
+                r.update(panel=panel.label, curve=curve.label, method=curve.method)
+            rows += new
+            bar.update(1)
+    return rows
+
+
+def run_training_curves(base: list[str], cfg: DictConfig, out: Path, bar) -> list[dict]:
+    """Reward-vs-step rows (kind ``steps``) or average-reward samples (kind ``cdf``) of every DRL curve."""
+    fig = cfg.figure
+    rows: list[dict] = []
+    for part, panel, curve in tasks(fig):
+        if curve.method != "drl":
+            raise ValueError(f"{fig.name}: kind {fig.kind!r} needs method=drl curves, got {curve.method!r}")
+        overrides = list(base) + list(panel.overrides) + list(curve.overrides)
+        pcfg = compose(overrides + list(fig.drl_overrides))
+        save_point_config(out, panel, curve, pcfg)
+        for seed in fig.seeds:
+            bar.set_postfix_str(f"{curve.label[:40]} | seed {seed}")
+            run_dir = out / "drl" / slug(panel.label) / slug(curve.label) / f"seed{seed}"
+            res = run_drl(pcfg, run_dir, distance=None, seed=int(seed), num_channels=int(fig.num_channels))
+            for m in res["metrics"]:
+                rows.append({"panel": panel.label, "curve": curve.label, "seed": int(seed), "step": int(m["step"]),
+                             "reward": m["reward"], "average_reward": m["average_reward"]})
+            bar.update(1)
+    return rows
+
+
+def count_units(fig) -> int:
+    """Progress-bar total: solver / training calls of the figure."""
+    n = 0
+    for _, _, curve in tasks(fig):
+        if fig.kind == "distance":
+            n += len(fig.drl_distances or fig.distances) if curve.method == "drl" else len(fig.distances)
+        else:
+            n += len(fig.seeds)
+    return n
+
+
+def save_point_config(out: Path, panel, curve, cfg: DictConfig) -> None:
+    write_text_atomic(out / "configs" / f"{slug(panel.label)}__{slug(curve.label)}.yaml",
+                      OmegaConf.to_yaml(cfg, resolve=True))
+
+
+def figure_meta(cfg: DictConfig, wall_s: float) -> dict:
+    """What the plot and the report need besides the CSV: the figure spec and the modelling assumptions."""
+    fig = OmegaConf.to_container(cfg.figure, resolve=True)
+    panels = []
+    for panel in cfg.figure.panels:
+        pc = compose(list(cfg_overrides(cfg)) + list(panel.overrides))
+        sc = scenario_from_cfg(pc.scenario)
+        panels.append({"label": panel.label, "scenario": {
+            "name": sc.name, "element_model": sc.element_model, "direct_blockage_db": sc.direct_blockage_db,
+            "blockage_probability": sc.blockage_probability, "noise_figure_db": sc.noise_figure_db,
+            "placement": sc.placement, "wavefront": sc.wavefront, "small_scale": sc.small_scale,
+            "frequency_hz": sc.frequency_hz, "bandwidth_hz": sc.bandwidth_hz}})
+    budget = OmegaConf.to_container(cfg.budget, resolve=True)
+    return {"figure": fig, "panels": panels, "scale": cfg.scale, "budget": budget,
+            "knobs": {k: OmegaConf.select(cfg, k) for k in ("hop", "users", "antennas", "ris_elements",
+                                                               "tx_power_w", "rician_k", "lr", "seed")},
+            "network": OmegaConf.to_container(cfg.network, resolve=True),
+            "env": {"action_mode": (cfg.agent.env_overrides or {}).get("action_mode", cfg.env.action_mode),
+                    "phases_precoder": (cfg.agent.env_overrides or {}).get("phases_precoder",
+                                                                            cfg.env.phases_precoder),
+                    "init": cfg.env.init},
+            "agent": {"name": cfg.agent.name, "gamma": cfg.agent.gamma, "batch_size": cfg.agent.batch_size},
+            "mode": cfg.mode, "wall_s": wall_s, "csv": CSV_NAMES[cfg.figure.kind]}
+
+
+def cfg_overrides(cfg: DictConfig) -> list[str]:
+    """The overrides a figure config was composed with (stored on it by :func:`run_figure`)."""
+    return list(cfg.get("_overrides_", []) or [])
+
+
+def run_figure(name: str, scale: str, out_root: Path, cli_overrides: list[str] = (), progress: bool = True) -> Path:
+    """Compute one figure into ``out_root/<name>/``: its CSV, ``figure.json``, resolved configs, scenario plots.
+
+    Returns the figure directory. Plotting is separate (:mod:`.plotting`), from the files only.
+    """
+    cfg = compose_figure(name, scale, cli_overrides)
+    fig = cfg.figure
+    if fig.kind not in KINDS:
+        raise ValueError(f"figure.kind: expected one of {list(KINDS)}, got {fig.kind!r}")
+    base = [f"+experiment={name}", f"scale={scale}"] + scale_overrides(cfg, scale, cli_overrides) + list(cli_overrides)
+    out = Path(out_root) / name
+    out.mkdir(parents=True, exist_ok=True)
+    write_text_atomic(out / "config.yaml", OmegaConf.to_yaml(cfg, resolve=True))
+    t0 = time.perf_counter()
+    with tqdm(total=count_units(fig), desc=name, disable=not progress, dynamic_ncols=True) as bar:
+        if fig.kind == "distance":
+            rows = run_distance(base, cfg, out, bar)
+        else:
+            rows = run_training_curves(base, cfg, out, bar)
+    wall = time.perf_counter() - t0
+    suffix = "" if fig.part is None else f".part{fig.part}"
+    write_csv(out / (CSV_NAMES[fig.kind] + suffix), CSV_FIELDS[fig.kind], rows)
+    with open_dict(cfg):
+        cfg._overrides_ = base
+    meta = figure_meta(cfg, wall)
+    write_json_atomic(out / "figure.json", meta)
+    if cfg.scenario_plots:
+        plot_scenarios(base, cfg, out)
+    return out
+
+
+def plot_scenarios(base: list[str], cfg: DictConfig, out: Path) -> None:
+    """A top view per panel, at the figure's largest RIS count and hop number (its first RIS curve)."""
+    from ..channel.plot import plot_scenario
+
+    for panel in cfg.figure.panels:
+        curve = max(panel.curves, key=lambda c: sum(o.startswith("hop=") and o != "hop=0" for o in c.overrides))
+        pc = compose(list(base) + list(panel.overrides) + list(curve.overrides))
+        sc = scenario_from_cfg(pc.scenario)
+        plot_scenario(sc, out / f"scenario_{slug(panel.label)}.png", seed=0,
+                      title=f"{cfg.figure.name}: {panel.label} (I={sc.num_hops}, d={sc.distance_m:g} m)")
+
+
+def load_figure(fig_dir: Path) -> tuple[dict, list[dict]]:
+    """``figure.json`` and the CSV rows of a figure dir (parts of a multirun are concatenated)."""
+    fig_dir = Path(fig_dir)
+    meta = json.loads((fig_dir / "figure.json").read_text())
+    name = meta["csv"]
+    files = sorted(fig_dir.glob(name)) + sorted(fig_dir.glob(name + ".part*"))
+    if not files:
+        raise ValueError(f"{fig_dir}: no {name} to plot")
+    rows = [r for f in files for r in read_csv(f)]
+    return meta, rows

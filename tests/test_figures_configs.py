@@ -1,0 +1,40 @@
+"""Every experiment config composes (all scales), the multirun grid matches, bad names give clear errors."""
+
+import pytest
+from omegaconf import OmegaConf
+
+from ris_thz.experiments.config import SCALES
+from ris_thz.experiments.runner import compose, compose_figure, tasks, train_config
+from ris_thz.figures import known_figures, select
+
+PAPER_FIGURES = ["fig_cdf", "fig_comparison", "fig_lr", "fig_power", "fig_rician", "fig_settings"]
+
+
+def test_the_six_figures_exist():
+    assert known_figures() == PAPER_FIGURES
+
+
+@pytest.mark.parametrize("name", PAPER_FIGURES)
+def test_experiment_composes_at_every_scale(name):
+    for scale in SCALES:
+        cfg = compose_figure(name, scale)
+        assert cfg.figure.name == name and cfg.budget.name == scale
+        assert cfg.figure.panels and all(p.curves for p in cfg.figure.panels)
+    # the multirun form sweeps figure.part over exactly the (panel, curve) grid
+    raw = OmegaConf.load(f"conf/experiment/{name}.yaml")
+    sweep = raw.hydra.sweeper.params["figure.part"]
+    assert sweep == f"range(0,{len(tasks(cfg.figure))})"
+
+
+def test_figure_config_becomes_a_train_config():
+    cfg = compose(["+experiment=fig_comparison", "users=4", "hop=1"])
+    tc = train_config(cfg, {"distance": 3.0, "mode": "online"})
+    assert "figure" not in tc
+    assert OmegaConf.to_object(tc.scenario).distance_m == 3.0  # interpolation ${distance} kept
+    assert tc.scenario.num_hops == 1 and tc.scenario.ris_elements == 128
+
+
+def test_unknown_figure_lists_the_known_ones():
+    with pytest.raises(ValueError, match="known figures: .*fig_comparison"):
+        select(["fig_nope"])
+    assert select(["fig_lr", "fig_cdf"]) == ["fig_cdf", "fig_lr"]
