@@ -108,46 +108,7 @@ def _random(problem: Problem, precoder: str = "auto") -> dict:
     return _fixed(_CLOSED_FORM[precoder](h), theta, info={"precoder": precoder})
 
 
-@register_solver("ao")
-def _ao(
-    problem: Problem,
-    phases=None,
-    phase_init: str = "random",
-    restarts: int = 4,
-    screen: int = 16,
-    max_iters: int = 600,
-    tol: float = 1e-6,
-    patience: int = 20,
-    phase_update: str = "auto",
-    sweeps: int = 1,
-    extrapolate: bool = True,
-    max_extrapolation: float = 8.0,
-) -> dict:
-    """Alternating optimisation: WMMSE precoder block + closed-form phase blocks, hop by hop (see .ao)."""
-    return alternating_optimisation(
-        problem, phases=phases, phase_init=phase_init, restarts=restarts, screen=screen, max_iters=max_iters,
-        tol=tol, patience=patience, phase_update=phase_update, sweeps=sweeps,
-        extrapolate=extrapolate, max_extrapolation=max_extrapolation,
-    )
-
-
-@register_solver("rcg")
-def _rcg(
-    problem: Problem,
-    phases=None,
-    phase_init: str = "random",
-    restarts: int = 8,
-    max_iters: int = 400,
-    lr: float = 0.1,
-    lr_decay: float = 0.995,
-    tol: float = 1e-6,
-    patience: int = 50,
-    precoder: str = "auto",
-    polish_iters: int = 50,
-) -> dict:
-    """Riemannian (manifold) gradient ascent over all hops' phases [and F] with restarts (see .rcg)."""
-    return riemannian_ascent(
-        problem, phases=phases, phase_init=phase_init, restarts=restarts, max_iters=max_iters, lr=lr,
-        lr_decay=lr_decay, tol=tol, patience=patience, precoder=precoder, polish_iters=polish_iters,
-    )
+# AO and the Riemannian reference take their options straight from their own signatures.
+register_solver("ao")(alternating_optimisation)
+register_solver("rcg")(riemannian_ascent)
 
