@@ -12,10 +12,10 @@ def test_distance_figure_parts_end_to_end_and_replot_from_csv_only(tmp_path):
     common = ["figure.distances=[2,20]", "figure.drl_distances=[2,20]", "figure.bootstrap=20",
               "scenario_plots=false"]
     # two (panel, curve) parts, as the multirun form would write them: RZF without RIS and DRL two hops
-    for part in (0, 3):
+    for part in (0, 4):
         run_figure("fig_comparison", "smoke", out, common + [f"figure.part={part}"], progress=False)
     fig_dir = out / "fig_comparison"
-    assert (fig_dir / "results.csv.part0").exists() and (fig_dir / "results.csv.part3").exists()
+    assert (fig_dir / "results.csv.part0").exists() and (fig_dir / "results.csv.part4").exists()
     meta, rows = load_figure(fig_dir)
     assert {r["curve"] for r in rows} == {"RZF without RIS (ZF infeasible for K>M)", "DRL, two hops"}
     assert all(r["throughput_gbps"] > 0 for r in rows)

@@ -3,8 +3,9 @@
 #   python -m ris_thz.figures only=[fig_comparison]                       # all panels, in-process
 #   python -m ris_thz.figures -m +experiment=fig_comparison scale=paper hydra/launcher=slurm
 #        -> one job per (panel, curve) (figure.part), then: python -m ris_thz.figures replot=<multirun dir>
-# K=32 > M=8 makes ZF infeasible: the K=32 panels use RZF without RIS (named in the legend); the K=4
-# panels are the feasible variant with the paper's full-digital ZF.
+# K=32 > M=8 makes ZF infeasible: the K=32 panels use RZF without RIS (named in the legend) and add WMMSE
+# without RIS, so that AO's WMMSE precoder is not mistaken for a RIS gain; the K=4 panels are the feasible
+# variant with the paper's full-digital ZF.
 antennas: 8
 ris_elements: 128
 users: 32
@@ -24,6 +25,7 @@ figure:
       overrides: [users=32, scenario=paper]
       curves: &curves_k32
         - {label: "RZF without RIS (ZF infeasible for K>M)", method: rzf, overrides: [hop=0]}
+        - {label: "WMMSE without RIS (reference)", method: wmmse, overrides: [hop=0]}
         - {label: "AO, single hop", method: ao, overrides: [hop=1]}
         - {label: "DRL, single hop", method: drl, overrides: [hop=1]}
         - {label: "DRL, two hops", method: drl, overrides: [hop=2]}
@@ -53,4 +55,4 @@ figure:
 hydra:
   sweeper:
     params:
-      figure.part: range(0,20)
+      figure.part: range(0,22)
