@@ -327,6 +327,20 @@ def _evaluate(cfg, out: Path, label: str, eval_set, eval_seed: int, best, device
     rs = [k for k in schemes if k.startswith("random_search")]
     if rs:
         summary["ratio_to_random_search"] = schemes[label]["mean_sum_rate"] / schemes[rs[0]]["mean_sum_rate"]
+    # The learned mapping itself: the deterministic actor's first action from the initial action (no noise, no
+    # best-of-T), next to one uniform random phase draw with the same closed-form precoder.
+    single, _, _ = evaluate_policy(out, eval_set, refine_steps=1, device=device, noise_sigma=0.0)
+    entry: dict[str, Any] = {"mean_sum_rate": float(single.double().mean())}
+    if eval_set.num_hops > 0:
+        from .agents.policy import random_search
+        from .channel import make_generator
+
+        rs1 = random_search(eval_set, 1, power=tx_power_w(scenario), generator=make_generator(eval_seed + 2, device))
+        entry["random_phases_mean_sum_rate"] = float(rs1.double().mean())
+    if classical:
+        entry["ratio_to"] = {k: entry["mean_sum_rate"] / v["mean_sum_rate"] for k, v in classical.items()
+                             if v["mean_sum_rate"] > 0}
+    summary["policy_single_action"] = entry
     return summary
 
 
@@ -337,6 +351,11 @@ def format_summary(summary: dict, out: Path) -> str:
         mark = " <-" if name == label else ""
         lines.append(f"{name:<16} {s['mean_sum_rate']:>13.3f} ± {s['ci95_sum_rate']:<6.3f} "
                      f"{s['mean_throughput_gbps']:>18.3f}{mark}")
+    single = summary.get("policy_single_action")
+    if single:
+        extra = (f" (one random phase draw: {single['random_phases_mean_sum_rate']:.3f})"
+                 if "random_phases_mean_sum_rate" in single else "")
+        lines.append(f"{'policy, 1 action':<16} {single['mean_sum_rate']:>13.3f}   deterministic, no search{extra}")
     if "ratio_to_best_classical" in summary:
         lines.append(f"\n{label} / {summary['best_classical']} (best classical) = {summary['ratio_to_best_classical']:.3f}")
     t = summary.get("train", {})

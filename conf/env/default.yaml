@@ -19,3 +19,5 @@ keep_state: false           # keep raw ("channels", "prev_action") entries in th
 check_actions: true         # ValueError on NaN/inf actions
 fused_features: true       # one-pass observation builder (false: ComplexSplit -> CatTensors -> ObservationNorm)
 dtype: float32
+reward_baseline: none        # none (r = C) | theta_one (r = C - C(theta = 1, closed-form F): advantage over theta = 1)
+observe_prev_action: true    # F^(t-1), Phi^(t-1) in the state (paper); false: channel-only state (bandit, gamma = 0)

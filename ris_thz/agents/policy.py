@@ -111,7 +111,8 @@ def load_policy(checkpoint_path_or_run_dir: str | Path, device: torch.device | s
 
 
 def evaluate_policy(checkpoint_path_or_run_dir: str | Path, channels: Channels, *, refine_steps: int | None = None,
-                    device: torch.device | str | None = None) -> tuple[Tensor, Tensor, list[Tensor]]:
+                    device: torch.device | str | None = None, noise_sigma: float | None = None
+                    ) -> tuple[Tensor, Tensor, list[Tensor]]:
     """Best feasible action of the trained policy on every channel of ``channels``.
 
     Args:
@@ -120,6 +121,8 @@ def evaluate_policy(checkpoint_path_or_run_dir: str | Path, channels: Channels, 
         refine_steps: policy steps per channel from the initial action; None -> the run's
             ``budget.eval_refine_steps``.
         device: where to run; None -> the channels' device.
+        noise_sigma: Gaussian noise on the actor's reals at every refinement step; None -> the run's
+            ``agent.eval_noise_sigma``; 0 with ``refine_steps=1`` is the deterministic policy's single action.
 
     Returns:
         (sum_rate [B] float64 on CPU, F [B, M, K] complex, phases: I tensors [B, N_i] complex).
@@ -137,7 +140,7 @@ def evaluate_policy(checkpoint_path_or_run_dir: str | Path, channels: Channels, 
     cfg.env.keep_state = True  # the feasible action of each step ("prev_action") is returned
     env = build_env(cfg, batch_size=channels.batch_size, device=device, channels=channels.to(device),
                     stats=stats)
-    sigma = float(cfg.agent.get("eval_noise_sigma", 0.0) or 0.0)
+    sigma = float(cfg.agent.get("eval_noise_sigma", 0.0) or 0.0) if noise_sigma is None else float(noise_sigma)
     gen = torch.Generator(device=device)
     gen.manual_seed(int(cfg.seed) + 1)
     best = refine(env, actor, steps, noise_sigma=sigma, generator=gen)

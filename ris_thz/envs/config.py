@@ -18,6 +18,7 @@ NORMALIZATIONS = ("observation_norm", "vecnorm", "none")
 OBSERVATIONS = ("full", "cascaded")
 LAYOUTS = ("blocks", "interleaved")
 DTYPES = ("float32", "float64")
+REWARD_BASELINES = ("none", "theta_one")
 
 
 @dataclass
@@ -69,6 +70,14 @@ class EnvConfig:
             ComplexSplit -> CatTensors -> ObservationNorm (identical values, ~4 extra passes per step).
         dtype: real dtype of specs, actions and observations (the simulator runs in the scenario's complex
             dtype).
+        reward_baseline: ``none`` -- r_t = C (the paper); ``theta_one`` -- r_t = C - C_0(channel), C_0 the sum
+            rate of theta = 1 with the closed-form precoder (phases_precoder; zf_wf / rzf in full mode),
+            computed once per reset. A per-channel baseline does not change the argmax over actions (with
+            gamma = 0 the critic then regresses the advantage over theta = 1, a small-range signal); the
+            ``sum_rate`` entry, best-action tracking and every reported number stay absolute.
+        observe_prev_action: include F^(t-1), Phi_i^(t-1) in the observation (the paper's state). With
+            gamma = 0 and ``residual=false`` the reward does not depend on them, so false removes
+            2MK + 2 sum N_i irrelevant inputs (a contextual bandit: state = channel only).
     """
 
     episode_steps: int = 200
@@ -91,3 +100,5 @@ class EnvConfig:
     check_actions: bool = True
     fused_features: bool = True
     dtype: str = "float32"
+    reward_baseline: str = "none"
+    observe_prev_action: bool = True

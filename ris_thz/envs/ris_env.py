@@ -94,13 +94,14 @@ def validate_env_config(cfg: EnvConfig, *, antennas: int, users: int, num_hops: 
                         can_sample: bool = True) -> None:
     """Reject impossible combinations with a message that names the keys."""
     from .config import (ACTION_MODES, CHANNEL_PROCESSES, DTYPES, INITS, LAYOUTS, NORMALIZATIONS,
-                         OBSERVATIONS, PHASES_PRECODERS)
+                         OBSERVATIONS, PHASES_PRECODERS, REWARD_BASELINES)
 
     for key, value, allowed in (
         ("action_mode", cfg.action_mode, ACTION_MODES), ("phases_precoder", cfg.phases_precoder, PHASES_PRECODERS),
         ("init", cfg.init, INITS), ("channel_process", cfg.channel_process, CHANNEL_PROCESSES),
         ("normalization", cfg.normalization, NORMALIZATIONS), ("observation", cfg.observation, OBSERVATIONS),
         ("layout", cfg.layout, LAYOUTS), ("dtype", cfg.dtype, DTYPES),
+        ("reward_baseline", cfg.reward_baseline, REWARD_BASELINES),
     ):
         if value not in allowed:
             raise ValueError(f"env.{key}: expected one of {list(allowed)}, got {value!r}")
@@ -124,6 +125,10 @@ def validate_env_config(cfg: EnvConfig, *, antennas: int, users: int, num_hops: 
                 f"env.phases_precoder={cfg.phases_precoder} needs users <= antennas, got users K={users} > "
                 f"antennas M={antennas}; use env.phases_precoder=rzf, wmmse or method2"
             )
+    if cfg.residual and not cfg.observe_prev_action:
+        raise ValueError("env.residual=true corrects the previous action, so it needs env.observe_prev_action=true")
+    if cfg.reward_baseline != "none" and num_hops == 0:
+        raise ValueError("env.reward_baseline=theta_one needs at least one RIS (scenario.num_hops >= 1)")
     if cfg.channel_process == "gauss_markov" and not can_sample:
         raise ValueError("env.channel_process=gauss_markov needs a channel sampler (a scenario); a fixed "
                          "channel pool (online mode) only supports env.channel_process=static")
@@ -240,6 +245,15 @@ class RISEnv(EnvBase):
             F = precoder_for_phases(self.cfg.phases_precoder, h_eff, self.power, noise, self._rng)
         return F, theta, h_eff
 
+    def baseline_rate(self, channels: Channels) -> Tensor:
+        """C_0 [n] of ``env.reward_baseline=theta_one``: theta = 1 with the closed-form precoder."""
+        ones = [torch.ones(channels.batch_size, n, dtype=self.cdtype, device=self.device) for n in self.Ns]
+        h0 = cascaded_channel(list(channels.H), channels.g, channels.w, ones)
+        noise = channels.noise_tensor().to(self.device, self.rdtype)
+        name = self.cfg.phases_precoder if not self.full else ("zf_wf" if self.K <= self.M else "rzf")
+        F0 = precoder_for_phases(name, h0, self.power, noise, self._rng)
+        return user_rates(h0, F0, noise).sum(-1).to(self.rdtype)
+
     # ---- observation -------------------------------------------------------------------------------------
     def _cascaded_factors(self, theta: list[Tensor]) -> tuple[list[Tensor], list[Tensor]]:
         """L_i [B, K, N_i] and R_i [B, N_i, M] with h_eff = (L_i * theta_i) @ R_i + (w-only terms)."""
@@ -291,7 +305,9 @@ class RISEnv(EnvBase):
         ids = torch.arange(B, device=self.device) if mask is None else mask.nonzero().squeeze(-1)
         new = self.source.draw(ids, self._rng).to(self.device, self.cdtype)
         F0, theta0 = initial_action(self.cfg.init, new, self.power, self._rng)
+        base0 = self.baseline_rate(new) if self.cfg.reward_baseline != "none" else None
         if mask is None:
+            self._baseline = base0
             self._H, self._g, self._w = list(new.H), new.g, new.w
             self._noise = new.noise_tensor().to(self.rdtype)
             self._F, self._theta = F0, list(theta0)
@@ -308,6 +324,8 @@ class RISEnv(EnvBase):
             self._F = put(self._F, F0)
             self._theta = [put(o, n) for o, n in zip(self._theta, theta0)]
             self._t = put(self._t, torch.zeros_like(ids))
+            if base0 is not None:
+                self._baseline = put(self._baseline, base0)
         h_eff = cascaded_channel(self._H, self._g, self._w, self._theta)
         rates = user_rates(h_eff, self._F, self._noise)
         out = self._output(rates, torch.zeros(B, dtype=self.rdtype, device=self.device), h_eff)
@@ -339,9 +357,13 @@ class RISEnv(EnvBase):
         for t, tp, n in zip(theta, theta_prev, self.Ns):
             change = change + (t - tp).abs().square().sum(-1) / n
         reward = rates.sum(-1) - self.cfg.reward_penalty * change if self.cfg.reward_penalty else rates.sum(-1)
+        if self.cfg.reward_baseline != "none":
+            reward = reward - self._baseline
         self._F, self._theta = F, theta
         if self.cfg.channel_process == "gauss_markov":
             self._evolve_channels()
+            if self.cfg.reward_baseline != "none":  # the next step's baseline is that of the evolved channels
+                self._baseline = self.baseline_rate(self.channels())
         self._t = self._t + 1
         out = self._output(rates, change, h_eff)
         truncated = (self._t >= self.T).unsqueeze(-1)
