@@ -1,5 +1,6 @@
 import csv
 import json
+import math
 import subprocess
 import sys
 
@@ -69,3 +70,20 @@ def test_cli_bad_input_is_one_line_error_without_traceback(tmp_path):
     assert proc.stderr.strip().splitlines()[-1].startswith("error: users")
     proc = run_cli("schemes=[nope]", "num_channels=2", f"out_dir={tmp_path}")
     assert proc.returncode == 2 and "nope" in proc.stderr and "ao" in proc.stderr  # lists the known ones
+
+
+def test_ddpg_scheme_loads_a_training_run_and_is_evaluated_on_the_same_channels(tmp_path):
+    from ris_thz.train import run
+
+    small = ["+experiment=iid_literature", "users=2", "antennas=2", "ris_elements=2"]
+    with initialize_config_dir(config_dir=CONF_DIR, version_base=None):
+        train_cfg = compose("train", overrides=[*small, "budget=smoke", "network=small", "num_envs=4",
+                                                "eval_schemes=[]", "env.norm_samples=32"])
+    run(train_cfg, tmp_path / "train", progress=False)
+    cfg = compose_eval([*small, "num_channels=4", "schemes=[zf_wf,ddpg]", f"checkpoint={tmp_path / 'train'}"])
+    result = evaluate(cfg, tmp_path / "eval")
+    by = {s["scheme"]: s for s in result["summary"]}
+    assert set(by) == {"zf_wf", "ddpg_heldout"} and by["ddpg_heldout"]["n"] == 4
+    assert all(math.isfinite(r["sum_rate"]) and r["sum_rate"] > 0 for r in result["rows"])
+    with pytest.raises(ValueError, match="checkpoint"):
+        evaluate(compose_eval([*small, "num_channels=2", "schemes=[ddpg]"]), tmp_path / "eval2")
