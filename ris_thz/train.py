@@ -197,6 +197,7 @@ def run(cfg: DictConfig, out_dir: str | Path, *, progress: bool = True) -> dict[
             replay = TensorDictReplayBuffer(storage=LazyTensorStorage(int(agent_cfg.buffer_size), device=device),
                                             batch_size=int(agent_cfg.batch_size))
             random_frames = 0 if resume_state is not None else int(budget.init_random_frames)
+            agent.train(False)  # acting mode before the collector's first policy call (batch norm, B = 1)
             collector = Collector(env, agent.policy, frames_per_batch=B, total_frames=remaining * B,
                                   init_random_frames=random_frames, device=device,
                                   auto_register_policy_transforms=False)

@@ -114,3 +114,23 @@ def test_bad_agent_config_is_a_value_error():
     with pytest.raises(ValueError, match="activation"):
         make_agent(OBS, ACT, AgentConfig(), NetworkConfig(critic_activation="swish"), num_envs=1,
                    device=torch.device("cpu"))
+
+
+@pytest.mark.parametrize("layer", [0, 1])
+def test_critic_action_layer_places_the_action_and_q_depends_on_it(layer):
+    cfg = NetworkConfig(critic_hidden=[16, 16], batch_norm=True, whiten_inputs=False, critic_action_layer=layer)
+    critic = make_critic(6, 3, cfg).module
+    first = critic.head[0]
+    assert first.in_features == (6 + 3 if layer == 0 else 6)
+    assert critic.body[0].in_features == (16 + 3 if layer == 1 else 16)
+    critic.eval()
+    obs, act = torch.randn(5, 6), torch.randn(5, 3, requires_grad=True)
+    q = critic(obs, act)
+    assert q.shape == (5, 1)
+    (grad,) = torch.autograd.grad(q.sum(), act)
+    assert bool((grad.abs().sum(-1) > 0).all())  # the actor loss gets a gradient through Q(s, a) either way
+
+
+def test_critic_action_layer_rejects_other_values():
+    with pytest.raises(ValueError, match="critic_action_layer"):
+        make_critic(6, 3, NetworkConfig(critic_hidden=[16, 16], critic_action_layer=2))

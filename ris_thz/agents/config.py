@@ -29,6 +29,10 @@ class NetworkConfig:
     critic_activation: str = "tanh"  # paper: tanh in the critic
     actor_output: str = "tanh"  # tanh (bounded reals, the env projects) | linear (unbounded reals)
     whiten_inputs: bool = True
+    # Where the action enters the critic: 1 = at the second hidden layer, after the state's input layer and
+    # batch norm (Lillicrap et al.; the default); 0 = concatenated with the state at the input (every hidden
+    # layer can mix state and action: needed for Q(s, a) with strong state-action products).
+    critic_action_layer: int = 1
 
 
 @dataclass

@@ -103,13 +103,18 @@ class Critic(nn.Module):
         if len(hidden) < 2 or any(int(h) <= 0 for h in hidden):
             raise ValueError(f"network.critic_hidden: expected at least two positive widths, got {hidden}")
         act = _activation(cfg.critic_activation)
+        self.action_layer = int(getattr(cfg, "critic_action_layer", 1))
+        if self.action_layer not in (0, 1):
+            raise ValueError(f"network.critic_action_layer: expected 0 (input) or 1 (second hidden layer), "
+                             f"got {self.action_layer}")
         self.obs_whiten = Whiten(obs_dim) if cfg.whiten_inputs else None
-        head: list[nn.Module] = [nn.Linear(obs_dim, hidden[0]), act()]
+        in0 = obs_dim + (action_dim if self.action_layer == 0 else 0)
+        head: list[nn.Module] = [nn.Linear(in0, hidden[0]), act()]
         if cfg.batch_norm:
             head.append(nn.BatchNorm1d(hidden[0]))
         self.head = nn.Sequential(*head)
         layers: list[nn.Module] = []
-        prev = hidden[0] + action_dim
+        prev = hidden[0] + (action_dim if self.action_layer == 1 else 0)
         for width in hidden[1:]:
             layers += [nn.Linear(prev, width), act()]
             prev = width
@@ -120,8 +125,11 @@ class Critic(nn.Module):
         if self.obs_whiten is not None:
             observation = self.obs_whiten(observation)
         lead = observation.shape[:-1]
-        x = self.head(observation.reshape(-1, observation.shape[-1]))
-        q = self.body(torch.cat([x, action.reshape(-1, action.shape[-1])], -1))
+        obs, act = observation.reshape(-1, observation.shape[-1]), action.reshape(-1, action.shape[-1])
+        if self.action_layer == 0:
+            q = self.body(self.head(torch.cat([obs, act], -1)))
+        else:
+            q = self.body(torch.cat([self.head(obs), act], -1))
         return q.reshape(*lead, 1)
 
 
