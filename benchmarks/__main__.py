@@ -21,7 +21,7 @@ def main(argv: list[str]) -> None:
         module = importlib.import_module(f"benchmarks.bench_{name}")
         print(f"\n=== bench_{name} " + "=" * 60, flush=True)
         t0 = time.perf_counter()
-        module.main()
+        module.main([])  # each suite parses its own flags; run it directly for them
         print(f"(bench_{name}: {time.perf_counter() - t0:.1f} s)", flush=True)
 
 

@@ -41,11 +41,18 @@ def cascaded_channel(H: Sequence[Tensor], g: Tensor, w: Tensor, phases: Sequence
         raise ValueError(f"phases: expected one tensor per hop ({len(H)}), got {len(phases)}")
     if len(H) == 0:
         return w
-    # Multiply from the user side: x <- (x * theta_i) @ H_i, so the cost is K x N per hop, never N x N x M.
-    x = g
-    for H_i, theta_i in zip(reversed(H), reversed(phases)):
-        x = (x * theta_i.unsqueeze(-2)) @ H_i
-    return x + w
+    K, M = w.shape[-2], w.shape[-1]
+    if K <= M:
+        # From the user side, x <- (x * theta_i) @ H_i: sum_i K N_i N_{i-1} multiply-adds.
+        x = g
+        for H_i, theta_i in zip(reversed(H), reversed(phases)):
+            x = (x * theta_i.unsqueeze(-2)) @ H_i
+        return x + w
+    # From the BS side, R <- theta_i * (H_i @ R): sum_i N_i N_{i-1} M + K N_I M, cheaper when K > M.
+    R = phases[0].unsqueeze(-1) * H[0]
+    for H_i, theta_i in zip(H[1:], phases[1:]):
+        R = theta_i.unsqueeze(-1) * (H_i @ R)
+    return g @ R + w
 
 
 def received_gains(h_eff: Tensor, F: Tensor) -> Tensor:

@@ -61,8 +61,9 @@ def twin_rates(H, g, w, phases, F, noise):
 
 @pytest.mark.parametrize("device", DEVICES)
 @pytest.mark.parametrize("num_hops", [0, 1, 2, 3])
-def test_cascaded_channel_and_rates_match_twin(num_hops, device):
-    H, g, w, phases, F, noise = random_system(num_hops, device=device)
+@pytest.mark.parametrize("users,antennas", [(3, 4), (6, 2)])  # K <= M: user-side product; K > M: BS-side
+def test_cascaded_channel_and_rates_match_twin(num_hops, device, users, antennas):
+    H, g, w, phases, F, noise = random_system(num_hops, K=users, M=antennas, device=device)
     h = cascaded_channel(H, g, w, phases)
     h_twin, rates_twin = twin_rates(H, g, w, phases, F, noise)
     np.testing.assert_allclose(h.cpu().numpy(), h_twin, rtol=1e-10, atol=1e-12)
