@@ -24,23 +24,10 @@ from omegaconf import DictConfig, OmegaConf
 
 from .channel import Channels, make_generator, sample_channels, tx_power_w
 from .channel.config import ScenarioConfig, as_scenario_config
-from .config import CONF_DIR
+from .config import CONF_DIR, resolve_device
 from .rundir import atomic_path, clean_errors, hydra_run_dir, prepare_run_dir, write_json_atomic
 
 RESULT_FIELDS = ["distance_m", "scheme", "channel", "sum_rate", "throughput_gbps", "solve_time_ms"]
-
-
-def resolve_device(device: str) -> torch.device:
-    """``cpu``, ``cuda`` or ``cuda:N``; a clear error when CUDA is asked for but absent."""
-    try:
-        dev = torch.device(device)
-    except (RuntimeError, TypeError):
-        raise ValueError(f"device: expected 'cpu', 'cuda' or 'cuda:N', got {device!r}") from None
-    if dev.type == "cuda" and not torch.cuda.is_available():
-        raise ValueError(f"device: {device!r} requested but CUDA is not available (use device=cpu)")
-    if dev.type not in ("cpu", "cuda"):
-        raise ValueError(f"device: expected 'cpu', 'cuda' or 'cuda:N', got {device!r}")
-    return dev
 
 
 def scenario_from_cfg(cfg: DictConfig | ScenarioConfig, **changes: Any) -> ScenarioConfig:

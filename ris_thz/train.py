@@ -28,6 +28,7 @@ before updates continue) and the env starts a fresh episode.
 from __future__ import annotations
 
 import copy
+import logging
 import math
 import time
 from pathlib import Path
@@ -39,8 +40,10 @@ from omegaconf import DictConfig, OmegaConf, open_dict
 from torchrl.collectors import Collector
 from torchrl.data import LazyTensorStorage, TensorDictReplayBuffer
 
-from .config import CONF_DIR
+from .config import CONF_DIR, resolve_device
 from .rundir import clean_errors, hydra_run_dir, prepare_run_dir, write_json_atomic
+
+logging.getLogger("torchrl").setLevel(logging.WARNING)  # its per-buffer INFO lines break the progress bar
 
 MODES = ("heldout", "online")
 REPLAY_KEYS = ("observation", "action", ("next", "observation"), ("next", "reward"), ("next", "done"),
@@ -53,21 +56,6 @@ METRIC_FIELDS = [
 
 
 # ---- config ----------------------------------------------------------------------------------------------
-def resolve_device(device: str) -> torch.device:
-    try:
-        dev = torch.device(device)
-    except (RuntimeError, TypeError):
-        raise ValueError(f"device: expected 'cpu', 'cuda' or 'cuda:N', got {device!r}") from None
-    if dev.type not in ("cpu", "cuda"):
-        raise ValueError(f"device: expected 'cpu', 'cuda' or 'cuda:N', got {device!r}")
-    if dev.type == "cuda":
-        if not torch.cuda.is_available():
-            raise ValueError(f"device: {device!r} requested but CUDA is not available (use device=cpu)")
-        if dev.index is not None and dev.index >= torch.cuda.device_count():
-            raise ValueError(f"device: {device!r} requested but only {torch.cuda.device_count()} GPU(s) exist")
-    return dev
-
-
 def effective_config(cfg: DictConfig) -> DictConfig:
     """The config the run actually uses (stored in config.yaml and in checkpoints).
 
