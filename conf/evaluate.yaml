@@ -22,7 +22,7 @@ hydra:
       override_dirname:
         exclude_keys: [resume, out_dir, checkpoint, device]
   run:
-    dir: runs/evaluate/${now:%Y-%m-%d}/${now:%H-%M-%S}_${hydra.job.override_dirname}
+    dir: runs/evaluate/${now:%Y-%m-%d}/${now:%H-%M-%S}${prefix_nonempty:${hydra.job.override_dirname}}
   sweep:
     dir: runs/multirun/evaluate/${now:%Y-%m-%d}/${now:%H-%M-%S}
     subdir: ${hydra.job.num}_${hydra.job.override_dirname}

@@ -4,7 +4,7 @@ defaults:
   - scenario: paper
   - env: default
   - agent: ddpg
-  - network: paper
+  - network: small      # 128 x 128: `make train` in ~4 min on 2 cores; network=paper (512) for budget=paper
   - budget: quick
   - logger: csv
   - _self_
@@ -29,7 +29,7 @@ hydra:
       override_dirname:
         exclude_keys: [resume, out_dir, checkpoint, device]
   run:
-    dir: runs/${now:%Y-%m-%d}/${now:%H-%M-%S}_${hydra.job.override_dirname}
+    dir: runs/${now:%Y-%m-%d}/${now:%H-%M-%S}${prefix_nonempty:${hydra.job.override_dirname}}
   sweep:
     dir: runs/multirun/${now:%Y-%m-%d}/${now:%H-%M-%S}
     subdir: ${hydra.job.num}_${hydra.job.override_dirname}

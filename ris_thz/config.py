@@ -13,7 +13,7 @@ from typing import Any, Optional
 
 import torch
 from hydra.core.config_store import ConfigStore
-from omegaconf import MISSING
+from omegaconf import MISSING, OmegaConf
 
 from .agents.config import AgentConfig, BudgetConfig, NetworkConfig
 from .channel.config import ScenarioConfig
@@ -93,6 +93,9 @@ def resolve_device(device: str) -> torch.device:
 
 
 def register_configs() -> None:
+    # run dirs: "<time>_<overrides>", or just "<time>" when nothing was overridden
+    if not OmegaConf.has_resolver("prefix_nonempty"):
+        OmegaConf.register_new_resolver("prefix_nonempty", lambda text, sep="_": f"{sep}{text}" if text else "")
     cs = ConfigStore.instance()
     cs.store(name="train_schema", node=TrainConfig)
     cs.store(name="evaluate_schema", node=EvaluateConfig)

@@ -18,7 +18,7 @@ def _compose(overrides=(), hydra_cfg=False):
 
 def test_defaults_compose_and_resolve():
     cfg = _compose()
-    assert cfg.agent.name == "ddpg" and cfg.network.name == "paper" and cfg.budget.name == "quick"
+    assert cfg.agent.name == "ddpg" and cfg.network.name == "small" and cfg.budget.name == "quick"
     assert cfg.logger.backend == "csv" and cfg.mode == "heldout"
     assert cfg.agent.actor_lr == cfg.lr  # mu_a defaults to the top-level lr
     eff = effective_config(cfg)

@@ -8,4 +8,4 @@ eval_refine_steps: 200
 eval_seed_offset: 10000
 checkpoint_interval: 1000
 max_seconds: null
-num_threads: 1       # torch CPU threads (0 = torch default)
+num_threads: 0       # torch CPU threads (0 = torch default: all cores; tests use 1)
