@@ -49,6 +49,13 @@ def plot_scenario(cfg, path, seed: int = 0, title: str | None = None) -> Path:
     ax.legend(fontsize=8, loc="best")
     ax.set_title(title or f"{cfg.name}: I={cfg.num_hops}, d={cfg.distance_m:g} m, {cfg.placement}, "
                  f"f={cfg.frequency_hz / 1e9:g} GHz")
+    return save_figure(fig, path)
+
+
+def save_figure(fig, path) -> Path:
+    """Tight layout, PNG at 120 dpi (parent dirs created), then free the figure."""
+    import matplotlib.pyplot as plt
+
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     fig.tight_layout()

@@ -15,6 +15,7 @@ from pathlib import Path
 
 import torch
 
+from ..channel.plot import save_figure
 from ..evaluate import summarize
 from .runner import load_figure, slug
 
@@ -84,7 +85,7 @@ def plot_distance(meta: dict, rows: list[dict], path: Path) -> Path:
         ax.axis("off")
     n = int(max(r["channel"] for r in rows)) + 1
     fig.suptitle(f"{fig_spec['title']}\n(mean over {n} channels, band: 95 % CI; scale={meta['scale']})", fontsize=10)
-    return _save(fig, plt, path)
+    return save_figure(fig, path)
 
 
 def steps_series(rows: list[dict], key: str) -> dict[str, dict[str, tuple[list[int], torch.Tensor]]]:
@@ -126,7 +127,7 @@ def plot_steps(meta: dict, rows: list[dict], path: Path) -> Path:
     nseeds = len({int(r["seed"]) for r in rows})
     fig.suptitle(f"{spec['title']}\n(mean over {nseeds} seed(s); band: min-max over seeds; scale={meta['scale']})",
                  fontsize=10)
-    return _save(fig, plt, path)
+    return save_figure(fig, path)
 
 
 def ecdf(values: torch.Tensor, grid: torch.Tensor) -> torch.Tensor:
@@ -156,16 +157,7 @@ def plot_cdf(meta: dict, rows: list[dict], path: Path) -> Path:
         ax.legend(fontsize=7, loc="best")
     fig.suptitle(f"{spec['title']}\n(samples: average reward at every training step; band: min-max of per-seed "
                  f"CDFs; scale={meta['scale']})", fontsize=10)
-    return _save(fig, plt, path)
-
-
-def _save(fig, plt, path: Path) -> Path:
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
-    return path
+    return save_figure(fig, path)
 
 
 PLOTTERS = {"distance": plot_distance, "steps": plot_steps, "cdf": plot_cdf}
