@@ -41,9 +41,6 @@ scale_overrides:
           budget.episodes=1, budget.episode_steps=40, budget.init_random_frames=160]
   paper: []
 
-env:
-  phases_precoder: rzf  # only used by env.action_mode=phases; rzf works for K > M (zf_wf would be refused)
-
 logger:
   log_interval: 1 # one metrics row per env step (the reward curves)
 

@@ -41,9 +41,12 @@ from torchrl.collectors import Collector
 from torchrl.data import LazyTensorStorage, TensorDictReplayBuffer
 
 from .config import CONF_DIR, resolve_device
+from .envs.config import EnvConfig, resolve_auto
 from .rundir import clean_errors, hydra_run_dir, prepare_run_dir, write_json_atomic
 
 logging.getLogger("torchrl").setLevel(logging.WARNING)  # its per-buffer INFO lines break the progress bar
+log = logging.getLogger(__name__)
+AGENT_ENV_KEYS = ("action_mode", "phases_precoder")  # what an agent preset may choose for the env
 
 MODES = ("heldout", "online")
 REPLAY_KEYS = ("observation", "action", ("next", "observation"), ("next", "reward"), ("next", "done"),
@@ -60,7 +63,8 @@ def effective_config(cfg: DictConfig) -> DictConfig:
     """The config the run actually uses (stored in config.yaml and in checkpoints).
 
     * ``init`` (top level, optional) -> ``env.init``;
-    * ``agent.env_overrides`` (e.g. the paper recipe's ``action_mode: full``) -> ``env.*``;
+    * ``agent.env_overrides`` (the preset's ``action_mode`` / ``phases_precoder``) fill ``env.*`` keys left at
+      ``auto``; an explicit ``env.action_mode=...`` on the command line wins;
     * ``budget.episode_steps`` -> ``env.episode_steps`` (T);
     * ``mode=online`` -> ``num_envs = budget.eval_channels`` (env b serves channel b).
     """
@@ -71,14 +75,20 @@ def effective_config(cfg: DictConfig) -> DictConfig:
     with open_dict(cfg):
         if cfg.get("init") is not None:
             cfg.env.init = cfg.init
-        for key, value in (cfg.agent.env_overrides or {}).items():
-            if key not in cfg.env:
-                raise ValueError(f"agent.env_overrides: env has no key {key!r}")
-            cfg.env[key] = value
-        if cfg.env.get("phases_precoder") == "auto":  # ZF + water-filling needs K <= M; RZF works for any K
-            cfg.env.phases_precoder = "zf_wf" if int(cfg.scenario.users) <= int(cfg.scenario.antennas) else "rzf"
+        preset = dict(cfg.agent.env_overrides or {})
+        unknown = [key for key in preset if key not in AGENT_ENV_KEYS]
+        if unknown:
+            raise ValueError(f"agent.env_overrides: only {list(AGENT_ENV_KEYS)} can be set by an agent preset, "
+                             f"got {unknown}")
+        env = resolve_auto(EnvConfig(**{k: cfg.env[k] for k in AGENT_ENV_KEYS}), users=int(cfg.scenario.users),
+                           antennas=int(cfg.scenario.antennas), preset=preset)
+        for key in AGENT_ENV_KEYS:  # an explicit env.<key> wins over the agent preset, which wins over auto
+            cfg.env[key] = getattr(env, key)
         cfg.env.episode_steps = int(cfg.budget.episode_steps)
         if cfg.mode == "online":
+            if int(cfg.num_envs) != int(cfg.budget.eval_channels):
+                log.warning("mode=online: num_envs=%s replaced by budget.eval_channels=%s (env b serves "
+                            "evaluation channel b)", cfg.num_envs, cfg.budget.eval_channels)
             cfg.num_envs = int(cfg.budget.eval_channels)
     b = cfg.budget
     for name in ("episodes", "episode_steps", "eval_channels", "eval_refine_steps", "checkpoint_interval"):

@@ -308,7 +308,10 @@ def test_bad_inputs_raise_clear_errors():
     with pytest.raises(ValueError, match=r"env\.init.*users"):
         make_env(make_cfg(users=6, antennas=4, init="method1"))
     with pytest.raises(ValueError, match=r"env\.phases_precoder=zf_wf.*users"):
-        make_env(make_cfg(users=6, antennas=4, action_mode="phases"))
+        make_env(make_cfg(users=6, antennas=4, action_mode="phases", phases_precoder="zf_wf"))
+    # auto picks a precoder that works for K > M, and a full action when nothing asks for phases
+    assert make_env(make_cfg(users=6, antennas=4, action_mode="phases")).base_env.cfg.phases_precoder == "rzf"
+    assert make_env(make_cfg()).base_env.cfg.action_mode == "full"
     with pytest.raises(ValueError, match=r"env\.action_mode=phases.*num_hops"):
         make_env(make_cfg(hops=0, action_mode="phases"))
     with pytest.raises(ValueError, match=r"env\.action_mode"):

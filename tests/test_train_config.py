@@ -67,3 +67,22 @@ def test_sweep_overrides_parse_and_every_point_composes():
         for users in sweeps["users"]:
             cfg = _compose([f"hop={hop}", f"users={users}", "budget=smoke"])
             assert (cfg.scenario.num_hops, cfg.scenario.users) == (hop, users)
+
+
+@pytest.mark.parametrize("overrides, action_mode, precoder", [
+    ([], "phases", "zf_wf"),                                                  # agent=ddpg preset, K <= M
+    (["users=12"], "phases", "rzf"),                                          # auto precoder for K > M
+    (["agent=ddpg_paper"], "full", "zf_wf"),                                  # the paper's full action
+    (["agent=ddpg_paper", "env.action_mode=phases"], "phases", "zf_wf"),      # explicit env key wins
+    (["env.phases_precoder=wmmse"], "phases", "wmmse"),
+    (["env.action_mode=full"], "full", "zf_wf"),
+])
+def test_explicit_env_keys_win_over_the_agent_preset(overrides, action_mode, precoder):
+    eff = effective_config(_compose(overrides))
+    assert (eff.env.action_mode, eff.env.phases_precoder) == (action_mode, precoder)
+
+
+def test_online_mode_serves_one_channel_per_env(caplog):
+    eff = effective_config(_compose(["mode=online", "num_envs=8", "budget.eval_channels=16"]))
+    assert eff.num_envs == 16
+    assert "num_envs=8 replaced by budget.eval_channels=16" in caplog.text

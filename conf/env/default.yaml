@@ -1,7 +1,7 @@
 # DRL environment (paper Section IV.B). Schema and meaning of every key: ris_thz/envs/config.py (EnvConfig).
 episode_steps: 200          # T (paper Table I: 20000)
-action_mode: full           # full (F and Phi_i, D_a = 2MK + 2 sum N_i) | phases (Phi_i only, F from phases_precoder)
-phases_precoder: zf_wf      # zf_wf | zf | rzf | mrt | wmmse | method1 | method2   (phases mode only)
+action_mode: auto           # auto (the agent preset decides: ddpg -> phases, ddpg_paper -> full) | full (F and Phi_i, D_a = 2MK + 2 sum N_i) | phases (Phi_i only)
+phases_precoder: auto       # auto (zf_wf if K <= M else rzf) | zf_wf | zf | rzf | mrt | wmmse | method1 | method2   (phases mode only)
 init: random                # random | method1 (needs K <= M) | method2   (initial action at reset, IV.C)
 reward_penalty: 0.0         # lambda of the beam-direction change penalty (IV.B.3)
 channel_process: static     # static (fixed within an episode) | gauss_markov

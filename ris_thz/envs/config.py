@@ -30,8 +30,10 @@ class EnvConfig:
         action_mode: ``full`` -- the agent outputs F and every Phi_i, D_a = 2MK + 2 sum_i N_i (IV.B.2);
             ``phases`` -- the agent outputs the Phi_i only (D_a = 2 sum_i N_i) and F is the closed-form
             ``phases_precoder`` on the resulting composite channel (a common, easier variant; not the paper's).
+            ``auto`` -- left to the agent preset (``agent.env_overrides``), else ``full``; see :func:`resolve_auto`.
         phases_precoder: precoder used in ``phases`` mode: zf_wf (ZF + water-filling, K <= M) | zf (K <= M) |
-            rzf | mrt | wmmse | method1 | method2 (the last three through ``ris_thz.beamforming.solve``).
+            rzf | mrt | wmmse | method1 | method2 (the last three through ``ris_thz.beamforming.solve``);
+            ``auto`` -- zf_wf when K <= M, else rzf.
         init: initial action a^(0) at reset (IV.C): random | method1 (SVD null space, K <= M) | method2
             (max-min SINR).
         reward_penalty: lambda >= 0 of the beam-direction change penalty (IV.B.3):
@@ -81,8 +83,8 @@ class EnvConfig:
     """
 
     episode_steps: int = 200
-    action_mode: str = "full"
-    phases_precoder: str = "zf_wf"
+    action_mode: str = "auto"
+    phases_precoder: str = "auto"
     init: str = "random"
     reward_penalty: float = 0.0
     channel_process: str = "static"
@@ -102,3 +104,18 @@ class EnvConfig:
     dtype: str = "float32"
     reward_baseline: str = "none"
     observe_prev_action: bool = True
+
+
+def resolve_auto(cfg: EnvConfig, *, users: int, antennas: int, preset: dict | None = None) -> EnvConfig:
+    """Concrete ``action_mode`` / ``phases_precoder``: an explicit value wins, then the agent preset's
+    ``preset`` (its ``env_overrides``), then the defaults (``full``; zf_wf for K <= M, else rzf)."""
+    from dataclasses import replace
+
+    preset = preset or {}
+    mode = cfg.action_mode if cfg.action_mode != "auto" else preset.get("action_mode", "auto")
+    precoder = cfg.phases_precoder if cfg.phases_precoder != "auto" else preset.get("phases_precoder", "auto")
+    if mode == "auto":
+        mode = "full"
+    if precoder == "auto":
+        precoder = "zf_wf" if users <= antennas else "rzf"  # ZF + water-filling needs K <= M
+    return replace(cfg, action_mode=mode, phases_precoder=precoder)

@@ -47,7 +47,7 @@ from torchrl.envs import EnvBase
 
 from ..channel import Channels
 from ..system import cascaded_channel, normalize_power, project_unit_modulus, throughput_bps, user_rates
-from .config import EnvConfig
+from .config import EnvConfig, resolve_auto
 from .layout import features_to_complex
 from .solvers import initial_action, precoder_for_phases, random_phases
 
@@ -154,6 +154,7 @@ class RISEnv(EnvBase):
     def __init__(self, source, cfg: EnvConfig, *, batch_size: int, bandwidth_hz: float = 12e9,
                  seed: int | None = 0, device=None, channel_dtype: torch.dtype = torch.complex64):
         M, K, Ns = source.antennas, source.users, list(source.ris_elements)
+        cfg = resolve_auto(cfg, users=K, antennas=M)
         validate_env_config(cfg, antennas=M, users=K, num_hops=len(Ns), can_sample=source.can_sample)
         super().__init__(device=device, batch_size=torch.Size([int(batch_size)]))
         self.cfg, self.source = cfg, source
