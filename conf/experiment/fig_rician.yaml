@@ -2,6 +2,8 @@
 # Paper Fig. "kfactor": total throughput vs distance for I in {1, 2} x K_H=K_g=K_w in {1, 10} (V.E).
 #   python -m ris_thz.figures only=[fig_rician]
 #   python -m ris_thz.figures -m +experiment=fig_rician scale=paper hydra/launcher=slurm
+# Every DRL curve has an AO reference curve with the same overrides on the same seeded channels per distance
+# (dashed, same colour), so that the claims are judged on the physics as well as on the (short) DRL runs.
 antennas: 8
 users: 4
 ris_elements: 64
@@ -11,8 +13,11 @@ figure:
   kind: distance
   paper_ref: fig:kfactor
   title: "Total throughput vs distance for Rician factors 1 and 10 (M=8, N_i=64, K=4)"
-  distances: [1, 10, 20]   # quick scale (paper scale below)
+  distances: [1, 2.5, 5, 10, 15, 20]   # quick scale: AO references here (paper scale: 1..20 m in 1 m steps, below)
+  drl_distances: [1, 10, 20]            # quick scale: DRL only here (one online run per distance)
   num_channels: 8
+  solver_options:
+    ao: {restarts: 1, max_iters: 20}
   panels:
     - label: "scenario=paper"
       overrides: [scenario=paper]
@@ -21,16 +26,23 @@ figure:
         - {label: "DRL, I=1, K_H=K_g=K_w=10", method: drl, overrides: [hop=1, rician_k=10]}
         - {label: "DRL, I=2, K_H=K_g=K_w=1", method: drl, overrides: [hop=2, rician_k=1]}
         - {label: "DRL, I=2, K_H=K_g=K_w=10", method: drl, overrides: [hop=2, rician_k=10]}
+        - {label: "AO, I=1, K_H=K_g=K_w=1 (reference)", method: ao, overrides: [hop=1, rician_k=1]}
+        - {label: "AO, I=1, K_H=K_g=K_w=10 (reference)", method: ao, overrides: [hop=1, rician_k=10]}
+        - {label: "AO, I=2, K_H=K_g=K_w=1 (reference)", method: ao, overrides: [hop=2, rician_k=1]}
+        - {label: "AO, I=2, K_H=K_g=K_w=10 (reference)", method: ao, overrides: [hop=2, rician_k=10]}
     - label: "scenario=paper_aperture"
       overrides: [scenario=paper_aperture]
       curves: *curves
   scales:
-    smoke: [figure.num_channels=4, "figure.distances=[2,20]", figure.bootstrap=50]
-    paper: [figure.num_channels=256, "figure.distances=[1,2,3,4,5,6,7,8,9,10,11,12,13,14,15,16,17,18,19,20]"]
+    smoke: [figure.num_channels=4, "figure.distances=[2,20]", "figure.drl_distances=[2,20]",
+            "figure.solver_options.ao.max_iters=5", figure.bootstrap=50]
+    paper: [figure.num_channels=256, "figure.distances=[1,2,3,4,5,6,7,8,9,10,11,12,13,14,15,16,17,18,19,20]",
+            "figure.drl_distances=[]", "figure.solver_options.ao={restarts: 8, max_iters: 2000}"]
   notes:
     - "The paper's users are K=32 or 4 here unspecified; K=4 (feasible ZF-type precoders) is used."
+    - "AO reference curves (method ao: alternating optimisation, same overrides and the same seeded channels per distance as the DRL curve of that setting) judge the claims independently of how well DRL is trained."
 
 hydra:
   sweeper:
     params:
-      figure.part: range(0,8)
+      figure.part: range(0,16)

@@ -2,6 +2,8 @@
 # Paper Fig. "settings": total throughput vs distance for N_i in {64, 128} x K in {4, 32}, I=2, M=8 (V.C).
 #   python -m ris_thz.figures only=[fig_settings]
 #   python -m ris_thz.figures -m +experiment=fig_settings scale=paper hydra/launcher=slurm
+# Every DRL curve has an AO reference curve with the same overrides on the same seeded channels per distance
+# (dashed, same colour), so that the claims are judged on the physics as well as on the (short) DRL runs.
 hop: 2
 antennas: 8
 
@@ -10,8 +12,11 @@ figure:
   kind: distance
   paper_ref: fig:settings
   title: "Total throughput vs distance under different system settings (I=2, M=8)"
-  distances: [1, 10, 20]   # quick scale (paper scale below)
+  distances: [1, 2.5, 5, 10, 15, 20]   # quick scale: AO references here (paper scale: 1..20 m in 1 m steps, below)
+  drl_distances: [1, 10, 20]            # quick scale: DRL only here (one online run per distance)
   num_channels: 8
+  solver_options:
+    ao: {restarts: 1, max_iters: 20}
   panels:
     - label: "scenario=paper"
       overrides: [scenario=paper]
@@ -20,14 +25,22 @@ figure:
         - {label: "DRL, N_i=128, K=4", method: drl, overrides: [ris_elements=128, users=4]}
         - {label: "DRL, N_i=64, K=32", method: drl, overrides: [ris_elements=64, users=32]}
         - {label: "DRL, N_i=128, K=32", method: drl, overrides: [ris_elements=128, users=32]}
+        - {label: "AO, N_i=64, K=4 (reference)", method: ao, overrides: [ris_elements=64, users=4]}
+        - {label: "AO, N_i=128, K=4 (reference)", method: ao, overrides: [ris_elements=128, users=4]}
+        - {label: "AO, N_i=64, K=32 (reference)", method: ao, overrides: [ris_elements=64, users=32]}
+        - {label: "AO, N_i=128, K=32 (reference)", method: ao, overrides: [ris_elements=128, users=32]}
     - label: "scenario=paper_aperture"
       overrides: [scenario=paper_aperture]
       curves: *curves
   scales:
-    smoke: [figure.num_channels=4, "figure.distances=[2,20]", figure.bootstrap=50]
-    paper: [figure.num_channels=256, "figure.distances=[1,2,3,4,5,6,7,8,9,10,11,12,13,14,15,16,17,18,19,20]"]
+    smoke: [figure.num_channels=4, "figure.distances=[2,20]", "figure.drl_distances=[2,20]",
+            "figure.solver_options.ao.max_iters=5", figure.bootstrap=50]
+    paper: [figure.num_channels=256, "figure.distances=[1,2,3,4,5,6,7,8,9,10,11,12,13,14,15,16,17,18,19,20]",
+            "figure.drl_distances=[]", "figure.solver_options.ao={restarts: 8, max_iters: 2000}"]
+  notes:
+    - "AO reference curves (method ao: alternating optimisation, same overrides and the same seeded channels per distance as the DRL curve of that setting) judge the claims independently of how well DRL is trained; AO's precoder block is WMMSE, so it stays feasible at K=32 > M=8."
 
 hydra:
   sweeper:
     params:
-      figure.part: range(0,8)
+      figure.part: range(0,16)

@@ -17,7 +17,7 @@ import torch
 
 from ..channel.plot import save_figure
 from ..evaluate import summarize
-from .runner import load_figure, slug
+from .runner import load_figure, setting, slug
 
 
 def _plt():
@@ -56,6 +56,38 @@ def per_channel_matrix(rows: list[dict], panel: str, curve: str) -> tuple[list[f
     return dists, x
 
 
+def curve_colours(curves: list[str]) -> dict[str, str]:
+    """Colour per curve: a "(reference)" curve takes the colour of the curve with the same setting (``"AO, N_i=128,
+    K=4 (reference)"`` that of ``"DRL, N_i=128, K=4"``), every other curve the next colour of the cycle."""
+    cycle = [f"C{i}" for i in range(10)]
+    own = [c for c in curves if "(reference)" not in c]
+    out = {c: cycle[i % len(cycle)] for i, c in enumerate(own)}
+    by_setting = {setting(c): out[c] for c in own if "," in c}
+    extra = len(own)
+    for c in curves:
+        if c not in out:
+            if setting(c) in by_setting and "," in c:
+                out[c] = by_setting[setting(c)]
+            else:
+                out[c] = cycle[extra % len(cycle)]
+                extra += 1
+    return out
+
+
+def legend_columns(handles: dict, threshold_line, plt) -> list:
+    """Legend handles for ``ncol=2`` (filled column by column): the curves in the left column, each one's
+    "(reference)" partner (same colour) beside it in the right column, the threshold last (blank padding)."""
+    own = [c for c in handles if "(reference)" not in c]
+    refs = [c for c in handles if "(reference)" in c]
+    partner = {c: next((r for r in refs if "," in r and setting(r) == setting(c)), None) for c in own}
+    blank = plt.Line2D([], [], linestyle="none", label=" ")
+    left, right = [handles[c] for c in own], [handles[partner[c]] if partner[c] else blank for c in own]
+    rest = [r for r in refs if r not in partner.values()]
+    left += [handles[r] for r in rest] + [threshold_line]
+    right += [blank] * (len(rest) + 1)
+    return left + right
+
+
 def plot_distance(meta: dict, rows: list[dict], path: Path) -> Path:
     plt = _plt()
     fig_spec = meta["figure"]
@@ -63,24 +95,34 @@ def plot_distance(meta: dict, rows: list[dict], path: Path) -> Path:
     panels = [p["label"] for p in meta["panels"] if p["label"] in summary]
     ncols = min(2, len(panels))
     nrows = (len(panels) + ncols - 1) // ncols
-    fig, axes = plt.subplots(nrows, ncols, figsize=(6.2 * ncols, 4.4 * nrows), squeeze=False)
+    many = max(len(summary[p]) for p in panels) > 6  # legend in two columns below the axes
+    fig, axes = plt.subplots(nrows, ncols, figsize=(6.2 * ncols, (5.6 if many else 4.4) * nrows), squeeze=False)
     threshold = float(fig_spec.get("threshold_gbps", 1.0))
     for ax, panel in zip(axes.flat, panels):
+        colours = curve_colours(list(summary[panel]))
+        handles = {}
         for curve, items in summary[panel].items():
             d = [s["distance_m"] for s in items]
             m = torch.tensor([s["mean_throughput_gbps"] for s in items])
             ci = torch.tensor([s["ci95_throughput_gbps"] for s in items])
             style = "--" if "reference" in curve or "without RIS" in curve else "-"
-            (line,) = ax.plot(d, m.tolist(), style, marker="o", ms=3, label=curve)
+            (line,) = ax.plot(d, m.tolist(), style, marker="s" if "reference" in curve else "o", ms=3,
+                              color=colours[curve], label=curve)
+            handles[curve] = line
             lo = (m - ci).clamp_min(1e-6)
             ax.fill_between(d, lo.tolist(), (m + ci).tolist(), color=line.get_color(), alpha=0.2, lw=0)
-        ax.axhline(threshold, color="k", lw=0.8, ls=":", label=f"{threshold:g} Gbps (coverage threshold)")
+        thr_line = ax.axhline(threshold, color="k", lw=0.8, ls=":", label=f"{threshold:g} Gbps (coverage threshold)")
         ax.set_yscale("log")
         ax.set_xlabel("transmission distance d [m]")
         ax.set_ylabel("total throughput [Gbps]")
         ax.set_title(panel, fontsize=9)
         ax.grid(alpha=0.3, which="both")
-        ax.legend(fontsize=7, loc="best")
+        if many:
+            hs = legend_columns(handles, thr_line, plt)
+            ax.legend(hs, [h.get_label() for h in hs], fontsize=7, ncol=2, loc="upper center",
+                      bbox_to_anchor=(0.5, -0.14), frameon=False)
+        else:
+            ax.legend(fontsize=7, loc="best")
     for ax in list(axes.flat)[len(panels):]:
         ax.axis("off")
     n = int(max(r["channel"] for r in rows)) + 1

@@ -21,7 +21,7 @@ import torch
 
 from .coverage import NEVER, estimate_ranges, range_gain
 from .plotting import distance_summary, per_channel_matrix, steps_series
-from .runner import load_figure, slug
+from .runner import family, label_values, load_figure, setting, slug
 
 HOLDS, PARTLY, FAILS, UNTESTABLE = "holds", "partly", "does not hold", "not testable"
 
@@ -84,16 +84,77 @@ def gain(meta: dict, rows: list[dict], panel: str, a: str, b: str) -> dict:
                       int(spec.get("bootstrap", 1000)), seed=0)
 
 
-def _gain_claim(meta, rows, panel, a, b, claimed: float, text: str) -> dict:
-    if a is None or b is None:
-        return _claim(text, "curves missing", UNTESTABLE)
+def gain_verdict(meta, rows, panel, a, b, claimed: float) -> tuple[str, str]:
+    """(``describe`` of the range gain of a over b, verdict against the claimed gain)."""
     g = gain(meta, rows, panel, a, b)
     verdict = UNTESTABLE if g["kind"] == "undefined" else magnitude_verdict(g["gain"], claimed)
     if verdict == PARTLY and g["ci_low"] <= 0.0:
         verdict = FAILS  # the bootstrap CI includes no gain at all
     if g["kind"] == "lower_bound" and verdict == PARTLY and g["gain"] < claimed:
         verdict = UNTESTABLE  # a lower bound below the claim says nothing
-    return _claim(text, f"{a} vs {b}: {g['describe']}", verdict)
+    return g["describe"], verdict
+
+
+def _gain_claim(meta, rows, panel, a, b, claimed: float, text: str) -> dict:
+    if a is None or b is None:
+        return _claim(text, "curves missing", UNTESTABLE)
+    describe, verdict = gain_verdict(meta, rows, panel, a, b, claimed)
+    return _claim(text, f"{a} vs {b}: {describe}", verdict)
+
+
+# ---- curve families: DRL curves and their AO reference curves (same overrides, same channels) ----------
+# A physics claim is judged on each family separately: the AO reference says what the system model allows,
+# the DRL curve what the (short, at quick scale) DRL run found. Labels read "<family>, key=value, ...".
+FAMILIES = ("AO", "DRL")
+
+
+def pick(curves, fam: str, **values) -> str | None:
+    """The first curve of family ``fam`` whose label has exactly these key=value tokens."""
+    for c in curves:
+        kv = label_values(c)
+        if family(c) == fam and all(kv.get(k) == str(v) for k, v in values.items()):
+            return c
+    return None
+
+
+def families(curves) -> list[str]:
+    return [f for f in FAMILIES if any(family(c) == f for c in curves)]
+
+
+def drl_budget(meta: dict) -> str:
+    """``40 steps`` (or ``3x40 steps``): how long each DRL run trained."""
+    b = meta.get("budget", {})
+    steps, episodes = b.get("episode_steps", "?"), b.get("episodes", 1)
+    return f"{steps} steps" if episodes == 1 else f"{episodes}x{steps} steps"
+
+
+def family_claim(meta: dict, text: str, judged: dict[str, tuple[str, str]]) -> dict:
+    """One claim row from per-family ``(ours, verdict)``: "AO reference: ...; DRL (40 steps): ..." and
+    "holds (AO) / does not hold (DRL, 40 steps)"."""
+    if not judged:
+        return _claim(text, "curves missing", UNTESTABLE)
+    name = {"AO": "AO reference", "DRL": f"DRL ({drl_budget(meta)})"}
+    tag = {"AO": "AO", "DRL": f"DRL, {drl_budget(meta)}"}
+    ours = "; ".join(f"{name.get(f, f)}: {o}" for f, (o, _) in judged.items())
+    verdict = " / ".join(f"{v} ({tag.get(f, f)})" for f, (_, v) in judged.items())
+    return _claim(text, ours, verdict)
+
+
+def curve_means(curves: dict) -> tuple[dict[str, float], list[float]]:
+    """Mean throughput of every curve over the distances *all* curves of the panel share (DRL may run at fewer
+    distances than its AO reference), so that the means are comparable across families; and those distances."""
+    common = sorted(set.intersection(*({s["distance_m"] for s in items} for items in curves.values())))
+    means = {c: sum(s["mean_throughput_gbps"] for s in items if s["distance_m"] in common) / len(common)
+             for c, items in curves.items()}
+    return means, common
+
+
+def ordering_text(pairs, means, dists) -> tuple[str, str]:
+    """(text, verdict) of "a > b for every pair" on mean-over-d throughputs."""
+    ok = sum(means[a] > means[b] for a, b in pairs)
+    text = "; ".join(f"{setting(a)}: {means[a]:.3g} vs {setting(b)}: {means[b]:.3g}" for a, b in pairs)
+    over = ", ".join(f"{d:g}" for d in dists)
+    return f"{text} Gbps (mean over d = {over} m; {ok}/{len(pairs)} as claimed)", ordering_verdict(ok, len(pairs))
 
 
 def _mean_over_common(summary_panel: dict, a: str, b: str) -> tuple[list[float], torch.Tensor, torch.Tensor]:
@@ -150,35 +211,31 @@ def assess_comparison(meta: dict, rows: list[dict]) -> list[dict]:
 
 
 def _label_value(label: str, key: str) -> str | None:
-    for part in label.replace(",", " ").split():
-        if part.startswith(key + "="):
-            return part.split("=", 1)[1]
-    return None
+    return label_values(label).get(key)
 
 
 def assess_settings(meta: dict, rows: list[dict]) -> list[dict]:
+    """Range gain N_i 64 -> 128 and the throughput ordering, each on the AO reference and on the DRL curves."""
     out = []
-    summary = distance_summary(rows)
-    for panel, curves in summary.items():
+    for panel, curves in distance_summary(rows).items():
+        fams = families(curves)
         for k in ("4", "32"):
-            a = find_curve(curves, "N_i=128", f"K={k}")
-            b = find_curve(curves, "N_i=64", f"K={k}")
-            out.append(_gain_claim(meta, rows, panel, a, b, 0.38,
-                                   f"[{panel}] N_i 64 -> 128 gives ~ +38 % transmission distance (K={k})"))
-        means = {c: sum(s["mean_throughput_gbps"] for s in items) / len(items) for c, items in curves.items()}
-        pairs = []
-        for k in ("4", "32"):
-            a, b = find_curve(curves, "N_i=128", f"K={k}"), find_curve(curves, "N_i=64", f"K={k}")
-            if a and b:
-                pairs.append((a, b))
-        for n in ("64", "128"):
-            a, b = find_curve(curves, f"N_i={n}", "K=32"), find_curve(curves, f"N_i={n}", "K=4")
-            if a and b:
-                pairs.append((a, b))
-        ok = sum(means[a] > means[b] for a, b in pairs)
-        out.append(_claim(f"[{panel}] larger RISs and more users give higher total throughput",
-                          "; ".join(f"{a} {means[a]:.3g} vs {b} {means[b]:.3g} Gbps (mean over d)" for a, b in pairs),
-                          ordering_verdict(ok, len(pairs))))
+            judged = {}
+            for f in fams:
+                a, b = pick(curves, f, N_i=128, K=k), pick(curves, f, N_i=64, K=k)
+                if a and b:
+                    judged[f] = gain_verdict(meta, rows, panel, a, b, 0.38)
+            out.append(family_claim(meta, f"[{panel}] N_i 64 -> 128 gives ~ +38 % transmission distance (K={k})",
+                                    judged))
+        means, dists = curve_means(curves)
+        judged = {}
+        for f in fams:
+            pairs = [(pick(curves, f, N_i=128, K=k), pick(curves, f, N_i=64, K=k)) for k in ("4", "32")]
+            pairs += [(pick(curves, f, N_i=n, K=32), pick(curves, f, N_i=n, K=4)) for n in ("64", "128")]
+            pairs = [(a, b) for a, b in pairs if a and b]
+            if pairs:
+                judged[f] = ordering_text(pairs, means, dists)
+        out.append(family_claim(meta, f"[{panel}] larger RISs and more users give higher total throughput", judged))
     return out
 
 
@@ -233,22 +290,25 @@ def assess_cdf(meta: dict, rows: list[dict]) -> list[dict]:
 
 
 def assess_rician(meta: dict, rows: list[dict]) -> list[dict]:
+    """K-factor 1 -> 10 ordering and the highest curve, each on the AO reference and on the DRL curves."""
     out = []
     for panel, curves in distance_summary(rows).items():
-        means = {c: sum(s["mean_throughput_gbps"] for s in items) / len(items) for c, items in curves.items()}
-        pairs = []
-        for i in ("1", "2"):
-            a, b = find_curve(curves, f"I={i},", "=10"), find_curve(curves, f"I={i},", "=1")
-            if a and b and a != b:
-                pairs.append((a, b))
-        ok = sum(means[a] > means[b] for a, b in pairs)
-        out.append(_claim(f"[{panel}] a larger Rician factor (1 -> 10) gives higher throughput",
-                          "; ".join(f"{a} {means[a]:.3g} vs {b} {means[b]:.3g} Gbps (mean over d)" for a, b in pairs),
-                          ordering_verdict(ok, len(pairs))))
-        best = max(means, key=means.get)
-        want = find_curve(curves, "I=2,", "=10")
-        out.append(_claim(f"[{panel}] I=2 with K-factor 10 is the highest curve",
-                          f"highest mean: {best} ({means[best]:.3g} Gbps)", HOLDS if best == want else FAILS))
+        fams = families(curves)
+        means, dists = curve_means(curves)
+        over = ", ".join(f"{d:g}" for d in dists)
+        judged, highest = {}, {}
+        for f in fams:
+            pairs = [(pick(curves, f, I=i, K_H=10), pick(curves, f, I=i, K_H=1)) for i in ("1", "2")]
+            pairs = [(a, b) for a, b in pairs if a and b]
+            if pairs:
+                judged[f] = ordering_text(pairs, means, dists)
+            own = [c for c in curves if family(c) == f]
+            best = max(own, key=means.get)
+            want = pick(curves, f, I=2, K_H=10)
+            highest[f] = (f"highest: {setting(best)} ({means[best]:.3g} Gbps, mean over d = {over} m)",
+                          HOLDS if best == want else FAILS)
+        out.append(family_claim(meta, f"[{panel}] a larger Rician factor (1 -> 10) gives higher throughput", judged))
+        out.append(family_claim(meta, f"[{panel}] I=2 with K-factor 10 is the highest curve", highest))
     return out
 
 
@@ -344,6 +404,9 @@ and this file without re-running anything with `python -m ris_thz.figures replot
   and K=4 panels are the feasible variant with the paper's ZF.
 - DRL at quick scale is a few hundred env steps per run on 2 shared CPU cores, against the paper's 5000 x 20000:
   read DRL curves as "what a short online DDPG run finds", not as the paper's converged agent.
+- fig_settings and fig_rician draw an AO reference curve (dashed, same colour) next to every DRL curve, with the
+  same overrides on the same channels; their claims are judged on both families and the verdict names the family
+  ("holds (AO) / does not hold (DRL, 40 steps)"): AO says what the physics allows, DRL what the short run found.
 
 ## Summary: claim -> ours -> verdict
 

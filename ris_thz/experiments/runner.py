@@ -48,6 +48,28 @@ def slug(text: str) -> str:
     return re.sub(r"[^A-Za-z0-9.+-]+", "_", text.replace("=", "-")).strip("_") or "x"
 
 
+# ---- curve labels: "<family>, key=value, ..." (e.g. "DRL, N_i=128, K=4", "AO, N_i=128, K=4 (reference)") ----
+def family(label: str) -> str:
+    """The curve family: the label's first comma-separated field (``"AO, I=2, ..."`` -> ``AO``)."""
+    return label.split(",", 1)[0].strip()
+
+
+def setting(label: str) -> str:
+    """The label without its family and a trailing "(reference)": ``"N_i=128, K=4"``."""
+    rest = label.split(",", 1)[1] if "," in label else label
+    return rest.replace("(reference)", "").strip()
+
+
+def label_values(label: str) -> dict[str, str]:
+    """``key=value`` tokens of a label; chained keys keep the last value (``K_H=K_g=K_w=10`` -> K_H: 10)."""
+    out = {}
+    for tok in label.replace(",", " ").split():
+        if "=" in tok:
+            parts = tok.split("=")
+            out[parts[0]] = parts[-1]
+    return out
+
+
 # ---- composition -------------------------------------------------------------------------------------
 def compose(overrides: list[str]) -> DictConfig:
     """``conf/figures.yaml`` composed with ``overrides`` (works inside and outside a @hydra.main app)."""
@@ -237,10 +259,7 @@ def figure_meta(cfg: DictConfig, wall_s: float) -> dict:
             "knobs": {k: OmegaConf.select(cfg, k) for k in ("hop", "users", "antennas", "ris_elements",
                                                                "tx_power_w", "rician_k", "lr", "seed")},
             "network": OmegaConf.to_container(cfg.network, resolve=True),
-            "env": {"action_mode": (cfg.agent.env_overrides or {}).get("action_mode", cfg.env.action_mode),
-                    "phases_precoder": (cfg.agent.env_overrides or {}).get("phases_precoder",
-                                                                            cfg.env.phases_precoder),
-                    "init": cfg.env.init},
+            "env": {**_agent_env(cfg), "init": cfg.env.init},
             "agent": {"name": cfg.agent.name, "gamma": cfg.agent.gamma, "batch_size": cfg.agent.batch_size},
             "mode": cfg.mode, "wall_s": wall_s, "csv": CSV_NAMES[cfg.figure.kind]}
 
@@ -303,3 +322,13 @@ def load_figure(fig_dir: Path) -> tuple[dict, list[dict]]:
         raise ValueError(f"{fig_dir}: no {name} to plot")
     rows = [r for f in files for r in read_csv(f)]
     return meta, rows
+
+
+def _agent_env(cfg) -> dict:
+    """The action parameterisation DRL curves use (explicit env keys, else the agent preset, else auto)."""
+    from ..envs.config import EnvConfig, resolve_auto
+    from ..train import AGENT_ENV_KEYS
+
+    env = resolve_auto(EnvConfig(**{k: cfg.env[k] for k in AGENT_ENV_KEYS}), users=int(cfg.users),
+                       antennas=int(cfg.antennas), preset=dict(cfg.agent.env_overrides or {}))
+    return {k: getattr(env, k) for k in AGENT_ENV_KEYS}
