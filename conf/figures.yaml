@@ -23,7 +23,7 @@ lr: 1.0e-3        # mu_a = mu_c
 seed: 0
 device: cpu
 mode: online      # DRL runs learn on the evaluation channel set itself (ris_thz.train docstring)
-num_envs: 64
+num_envs: null    # B: null -> 64 (heldout) or budget.eval_channels (online: env b serves channel b)
 eval_schemes: []  # the figures solve the classical schemes themselves, on the same channels
 
 only: []          # figure names; empty = all six

@@ -20,7 +20,7 @@ lr: 1.0e-3        # mu_a = mu_c
 seed: 0
 device: cpu
 mode: heldout
-num_envs: 64
+num_envs: null    # B: null -> 64 (heldout) or budget.eval_channels (online: env b serves channel b)
 
 hydra:
   job:

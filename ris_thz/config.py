@@ -48,6 +48,9 @@ class PaperKnobs:
     device: str = "cpu"  # cpu | cuda | cuda:N
 
 
+HELDOUT_NUM_ENVS = 64  # default B when training on fresh channels
+
+
 @dataclass
 class TrainConfig(PaperKnobs):
     scenario: ScenarioConfig = MISSING
@@ -57,7 +60,7 @@ class TrainConfig(PaperKnobs):
     budget: BudgetConfig = MISSING
     logger: LoggerConfig = MISSING
     mode: str = "heldout"  # heldout (train on fresh channels, evaluate on unseen ones) | online
-    num_envs: int = 64  # batched environments B
+    num_envs: Optional[int] = None  # batched environments B; None -> 64 (heldout) / budget.eval_channels (online)
     eval_schemes: list[str] = field(default_factory=lambda: ["zf_no_ris", "zf_wf", "method2", "ao"])
     init: Optional[str] = None  # alias of env.init (random | method1 | method2); None keeps env.init
     resume: Optional[str] = None  # a run dir to continue

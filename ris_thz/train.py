@@ -40,7 +40,7 @@ from omegaconf import DictConfig, OmegaConf, open_dict
 from torchrl.collectors import Collector
 from torchrl.data import LazyTensorStorage, TensorDictReplayBuffer
 
-from .config import CONF_DIR, resolve_device
+from .config import CONF_DIR, HELDOUT_NUM_ENVS, resolve_device
 from .envs.config import EnvConfig, resolve_auto
 from .rundir import clean_errors, hydra_run_dir, prepare_run_dir, write_json_atomic
 
@@ -86,10 +86,12 @@ def effective_config(cfg: DictConfig) -> DictConfig:
             cfg.env[key] = getattr(env, key)
         cfg.env.episode_steps = int(cfg.budget.episode_steps)
         if cfg.mode == "online":
-            if int(cfg.num_envs) != int(cfg.budget.eval_channels):
+            if cfg.num_envs is not None and int(cfg.num_envs) != int(cfg.budget.eval_channels):
                 log.warning("mode=online: num_envs=%s replaced by budget.eval_channels=%s (env b serves "
                             "evaluation channel b)", cfg.num_envs, cfg.budget.eval_channels)
             cfg.num_envs = int(cfg.budget.eval_channels)
+        elif cfg.num_envs is None:
+            cfg.num_envs = HELDOUT_NUM_ENVS
     b = cfg.budget
     for name in ("episodes", "episode_steps", "eval_channels", "eval_refine_steps", "checkpoint_interval"):
         if int(b[name]) < 1:

@@ -107,7 +107,7 @@ def make_env(cfg, batch_size: int | None = None, device=None, *, channels: Chann
     scenario = _get(cfg, "scenario")
     seed = int(_get(cfg, "seed", 0))
     device = device if device is not None else _get(cfg, "device", "cpu")
-    batch_size = int(batch_size if batch_size is not None else _get(cfg, "num_envs", 1))
+    batch_size = int(batch_size if batch_size is not None else (_get(cfg, "num_envs", None) or 1))
     base = make_base_env(scenario, env_cfg, batch_size=batch_size, seed=seed, device=device, channels=channels)
     if env_cfg.normalization == "observation_norm" and stats is None:
         norm_seed = env_cfg.norm_seed if env_cfg.norm_seed is not None else seed + NORM_SEED_OFFSET
