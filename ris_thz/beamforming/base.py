@@ -17,7 +17,7 @@ from dataclasses import dataclass, field
 
 import torch
 
-from ..channel.container import Channels
+from ..channel.container import Channels, ChannelSizes
 from ..channel.random import make_generator
 from ..system import cascaded_channel, phases_from_angles, project_unit_modulus, sum_rate
 
@@ -56,7 +56,7 @@ class Beamformer:
 
 
 @dataclass
-class Problem:
+class Problem(ChannelSizes):
     """Normalised channels (noise 1, power 1) handed to the solver implementations.
 
     Attributes:
@@ -70,26 +70,6 @@ class Problem:
     g: Tensor
     w: Tensor
     generator: torch.Generator
-
-    @property
-    def batch_size(self) -> int:
-        return self.w.shape[0]
-
-    @property
-    def num_users(self) -> int:
-        return self.w.shape[1]
-
-    @property
-    def num_antennas(self) -> int:
-        return self.w.shape[2]
-
-    @property
-    def num_hops(self) -> int:
-        return len(self.H)
-
-    @property
-    def ris_elements(self) -> list[int]:
-        return [h.shape[1] for h in self.H]
 
     def h_eff(self, phases: Sequence[Tensor]) -> Tensor:
         """Normalised composite channel [B', K, M]; B' may be a multiple of B (restarts), see :meth:`repeat`."""

@@ -11,8 +11,35 @@ from tensordict import TensorDict
 Tensor = torch.Tensor
 
 
+class ChannelSizes:
+    """M, K, I, N_i and B read off ``self.w`` [B, K, M] and ``self.H`` (shared by every channel holder)."""
+
+    H: list[Tensor]
+    w: Tensor
+
+    @property
+    def batch_size(self) -> int:
+        return self.w.shape[0]
+
+    @property
+    def num_users(self) -> int:
+        return self.w.shape[1]
+
+    @property
+    def num_antennas(self) -> int:
+        return self.w.shape[2]
+
+    @property
+    def num_hops(self) -> int:
+        return len(self.H)
+
+    @property
+    def ris_elements(self) -> list[int]:
+        return [H_i.shape[1] for H_i in self.H]
+
+
 @dataclass
-class Channels:
+class Channels(ChannelSizes):
     """One batch of channel realisations of the multi-hop RIS system (eq. sys_1).
 
     Build it from the simulator (:func:`ris_thz.channel.sample_channels`) or from your own tensors
@@ -57,27 +84,6 @@ class Channels:
             raise ValueError(f"noise_power: expected a scalar or shape [{B}], got {tuple(noise.shape)}")
         if not bool((noise > 0).all()):
             raise ValueError("noise_power: must be > 0 (W)")
-
-    # ---- sizes -------------------------------------------------------------------------------------
-    @property
-    def batch_size(self) -> int:
-        return self.w.shape[0]
-
-    @property
-    def num_users(self) -> int:
-        return self.w.shape[1]
-
-    @property
-    def num_antennas(self) -> int:
-        return self.w.shape[2]
-
-    @property
-    def num_hops(self) -> int:
-        return len(self.H)
-
-    @property
-    def ris_elements(self) -> list[int]:
-        return [H_i.shape[1] for H_i in self.H]
 
     @property
     def device(self) -> torch.device:
