@@ -55,6 +55,24 @@ def cascaded_channel(H: Sequence[Tensor], g: Tensor, w: Tensor, phases: Sequence
     return g @ R + w
 
 
+def hop_factors(H: Sequence[Tensor], g: Tensor, phases: Sequence[Tensor], hop: int) -> tuple[Tensor, Tensor]:
+    """The composite channel is linear in one hop's phases: h_k^T = (l_k * theta_i)^T R_i + w_k (eq. sys_1).
+
+    Args:
+        hop: 0-based hop index i - 1 (other hops' phases fixed).
+    Returns:
+        (R_i [B, N_i, M] = H_i Phi_{i-1} ... Phi_1 H_1, L_i [B, K, N_i] whose row k is
+        l_k^T = g_k^T Phi_I H_I ... Phi_{i+1} H_{i+1}).
+    """
+    R = H[0]
+    for i in range(1, hop + 1):
+        R = H[i] @ (phases[i - 1].unsqueeze(-1) * R)
+    L = g
+    for i in range(len(H) - 1, hop, -1):
+        L = (L * phases[i].unsqueeze(-2)) @ H[i]
+    return R, L
+
+
 def received_gains(h_eff: Tensor, F: Tensor) -> Tensor:
     """|h_k^T f_j|^2 for all user pairs: [B, K(receiver), K(stream)] real."""
     return (h_eff @ F).abs().square()

@@ -119,3 +119,14 @@ def test_gradients_flow_through_phases():
     rate = sum_rate(cascaded_channel(H, g, w, [phases_from_angles(a) for a in angles]), F, noise).sum()
     rate.backward()
     assert all(a.grad is not None and a.grad.abs().sum() > 0 for a in angles)
+
+
+@pytest.mark.parametrize("num_hops", [1, 2, 3])
+def test_hop_factors_make_the_channel_linear_in_each_hops_phases(num_hops):
+    from ris_thz.system import hop_factors
+
+    H, g, w, phases, F, noise = random_system(num_hops)
+    h = cascaded_channel(H, g, w, phases)
+    for hop in range(num_hops):
+        R, L = hop_factors(H, g, phases, hop)
+        assert torch.allclose((L * phases[hop].unsqueeze(-2)) @ R + w, h, atol=1e-12)

@@ -26,20 +26,9 @@ from collections.abc import Sequence
 
 import torch
 
-from ..system import project_unit_modulus
+from ..system import hop_factors, project_unit_modulus
 
 Tensor = torch.Tensor
-
-
-def hop_factors(H: Sequence[Tensor], g: Tensor, phases: Sequence[Tensor], hop: int) -> tuple[Tensor, Tensor]:
-    """(R_i [B, N_i, M], L_i [B, K, N_i] whose row k is l_k^T) for 0-based hop index ``hop``."""
-    R = H[0]
-    for i in range(1, hop + 1):
-        R = H[i] @ (phases[i - 1].unsqueeze(-1) * R)
-    L = g
-    for i in range(len(H) - 1, hop, -1):
-        L = (L * phases[i].unsqueeze(-2)) @ H[i]
-    return R, L
 
 
 def wmmse_phase_quadratic(

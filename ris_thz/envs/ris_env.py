@@ -46,7 +46,7 @@ from torchrl.data import Bounded, Categorical, Composite, Unbounded
 from torchrl.envs import EnvBase
 
 from ..channel import Channels
-from ..system import cascaded_channel, normalize_power, project_unit_modulus, throughput_bps, user_rates
+from ..system import cascaded_channel, hop_factors, normalize_power, project_unit_modulus, throughput_bps, user_rates
 from .config import EnvConfig, resolve_auto
 from .layout import features_to_complex
 from .solvers import initial_action, precoder_for_phases, random_phases
@@ -251,23 +251,11 @@ class RISEnv(EnvBase):
         ones = [torch.ones(channels.batch_size, n, dtype=self.cdtype, device=self.device) for n in self.Ns]
         h0 = cascaded_channel(list(channels.H), channels.g, channels.w, ones)
         noise = channels.noise_tensor().to(self.device, self.rdtype)
-        name = self.cfg.phases_precoder if not self.full else ("zf_wf" if self.K <= self.M else "rzf")
-        F0 = precoder_for_phases(name, h0, self.power, noise, self._rng)
+        # phases_precoder is concrete here (resolve_auto): zf_wf for K <= M, else rzf, unless set explicitly
+        F0 = precoder_for_phases(self.cfg.phases_precoder, h0, self.power, noise, self._rng)
         return user_rates(h0, F0, noise).sum(-1).to(self.rdtype)
 
     # ---- observation -------------------------------------------------------------------------------------
-    def _cascaded_factors(self, theta: list[Tensor]) -> tuple[list[Tensor], list[Tensor]]:
-        """L_i [B, K, N_i] and R_i [B, N_i, M] with h_eff = (L_i * theta_i) @ R_i + (w-only terms)."""
-        L, R = [None] * self.I, [None] * self.I
-        if self.I:
-            L[-1] = self._g
-            for i in range(self.I - 2, -1, -1):
-                L[i] = (L[i + 1] * theta[i + 1].unsqueeze(-2)) @ self._H[i + 1]
-            R[0] = self._H[0]
-            for i in range(1, self.I):
-                R[i] = self._H[i] @ (theta[i - 1].unsqueeze(-1) * R[i - 1])
-        return L, R
-
     def _output(self, rates: Tensor, change: Tensor, h_eff: Tensor) -> TensorDict:
         vr = torch.view_as_real
         B, dev = self.batch_size, self.device
@@ -287,11 +275,11 @@ class RISEnv(EnvBase):
         if self.cfg.observation == "cascaded":
             # h_eff of the *next* state: current (possibly just evolved) channels at the last phases.
             h_next = cascaded_channel(self._H, self._g, self._w, self._theta)
-            L, R = self._cascaded_factors(self._theta)
             casc = {"h_eff": vr(h_next)}
-            for i in range(self.I):
-                casc[f"L_{i + 1}"] = vr(L[i])
-                casc[f"R_{i + 1}"] = vr(R[i])
+            for i in range(self.I):  # h_eff = (L_i * theta_i) @ R_i + w for each hop i
+                R_i, L_i = hop_factors(self._H, self._g, self._theta, i)
+                casc[f"L_{i + 1}"] = vr(L_i)
+                casc[f"R_{i + 1}"] = vr(R_i)
             out["cascaded"] = TensorDict(casc, batch_size=B, device=dev)
         return TensorDict(out, batch_size=B, device=dev)
 
