@@ -339,3 +339,9 @@ def test_default_yaml_matches_schema():
     path = Path(__file__).resolve().parent.parent / "conf" / "env" / "default.yaml"
     merged = OmegaConf.merge(OmegaConf.structured(EnvConfig), OmegaConf.load(path))  # rejects unknown keys
     assert OmegaConf.to_object(merged) == EnvConfig()  # the YAML states the dataclass defaults
+
+
+def test_gauss_markov_is_refused_for_channels_with_a_los_mean():
+    # rho X + sqrt(1 - rho^2) X_new would add the fixed LoS part up in phase (channel power grows)
+    with pytest.raises(ValueError, match=r"gauss_markov.*kind=iid"):
+        make_env(make_cfg(kind="geometric", channel_process="gauss_markov"))

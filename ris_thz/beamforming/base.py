@@ -19,7 +19,7 @@ import torch
 
 from ..channel.container import Channels, ChannelSizes
 from ..channel.random import make_generator
-from ..system import cascaded_channel, phases_from_angles, project_unit_modulus, sum_rate
+from ..system import cascaded_channel, normalize_power, phases_from_angles, project_unit_modulus, sum_rate
 
 Tensor = torch.Tensor
 
@@ -274,9 +274,7 @@ def solve(
     start = time.perf_counter()
     problem, sqrt_p = normalise(channels, power, noise_power, generator)
     out = fn(problem, **options)
-    F = out["F"]
-    norm = F.abs().square().sum(dim=(-2, -1)).sqrt().clamp_min(torch.finfo(sqrt_p.dtype).tiny)
-    F = F * (sqrt_p / norm).to(F.dtype).view(-1, 1, 1)
+    F = normalize_power(out["F"], sqrt_p.square())  # full power: the optimum always uses all of P_t
     phases = [project_unit_modulus(t) for t in out["phases"]]
     noise = channels.noise_tensor() if noise_power is None else _positive_batch(
         noise_power, "noise_power", channels.batch_size, channels.w.real.dtype, channels.device)

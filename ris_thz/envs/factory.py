@@ -78,6 +78,11 @@ def make_base_env(scenario=None, env_cfg: EnvConfig | None = None, *, batch_size
         cdtype, bw = channels.dtype, float(_get(scenario, "bandwidth_hz", 12e9)) if scenario is not None else 12e9
     else:
         scenario = _as_obj(scenario, ScenarioConfig)
+        if env_cfg.channel_process == "gauss_markov" and scenario.kind != "iid":
+            # X_t = rho X_{t-1} + sqrt(1 - rho^2) X_new keeps the statistics only of zero-mean channels: a
+            # geometric scenario's fixed LoS mean would add up in phase and the channel power would grow.
+            raise ValueError("env.channel_process=gauss_markov: supported for scenario.kind=iid (zero-mean "
+                             f"channels) only, got scenario.kind={scenario.kind!r}; use env.channel_process=static")
         source = ScenarioSource(scenario_sampler(scenario, device), scenario.antennas, scenario.users,
                                 [scenario.ris_elements] * scenario.num_hops,
                                 scenario_power(scenario) if power is None else power)

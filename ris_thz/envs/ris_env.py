@@ -274,7 +274,8 @@ class RISEnv(EnvBase):
         }
         if self.cfg.observation == "cascaded":
             # h_eff of the *next* state: current (possibly just evolved) channels at the last phases.
-            h_next = cascaded_channel(self._H, self._g, self._w, self._theta)
+            h_next = h_eff if self.cfg.channel_process == "static" else cascaded_channel(
+                self._H, self._g, self._w, self._theta)
             casc = {"h_eff": vr(h_next)}
             for i in range(self.I):  # h_eff = (L_i * theta_i) @ R_i + w for each hop i
                 R_i, L_i = hop_factors(self._H, self._g, self._theta, i)
@@ -361,13 +362,16 @@ class RISEnv(EnvBase):
         return out
 
     def _evolve_channels(self) -> None:
-        """Gauss-Markov: X_t = rho X_{t-1} + sqrt(1 - rho^2) X_new for every link (new tensors)."""
+        """Gauss-Markov: X_t = rho X_{t-1} + sqrt(1 - rho^2) X_new for every link (new tensors).
+
+        Exact for zero-mean (iid) channels only; the factory rejects geometric scenarios (LoS mean)."""
         rho = float(self.cfg.correlation)
         B = self.batch_size[0]
         fresh = self.source.draw(torch.arange(B, device=self.device), self._rng).to(self.device, self.cdtype)
         c = (1.0 - rho * rho) ** 0.5
         self._H = [rho * h + c * n for h, n in zip(self._H, fresh.H)]
-        self._g = rho * self._g + c * fresh.g
+        if self.I:
+            self._g = rho * self._g + c * fresh.g
         self._w = rho * self._w + c * fresh.w
 
     # ---- helpers for tests / apps ------------------------------------------------------------------------

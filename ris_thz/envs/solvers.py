@@ -65,8 +65,8 @@ def initial_action(name: str, channels: Channels, power: float, generator) -> tu
 
 def precoder_for_phases(name: str, h_eff: Tensor, power: float, noise: Tensor, generator=None) -> Tensor:
     """F for a fixed composite channel h_eff [B, K, M] (``action_mode=phases``), tr(F F^H) = P_t."""
-    if name == "zf_wf":
-        return normalize_power(linear.zf_water_filling(h_eff, power, noise), power)
+    if name == "zf_wf":  # the water-filling powers already sum to P_t
+        return linear.zf_water_filling(h_eff, power, noise)
     if name == "zf":
         return linear.zf(h_eff, power)
     if name == "rzf":
