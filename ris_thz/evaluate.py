@@ -25,6 +25,7 @@ from omegaconf import DictConfig, OmegaConf
 from .channel import Channels, make_generator, sample_channels, tx_power_w
 from .channel.config import ScenarioConfig, as_scenario_config
 from .config import CONF_DIR, resolve_device
+from .system import throughput_bps
 from .rundir import atomic_path, clean_errors, hydra_run_dir, prepare_run_dir, write_json_atomic
 
 RESULT_FIELDS = ["distance_m", "scheme", "channel", "sum_rate", "throughput_gbps", "solve_time_ms"]
@@ -76,20 +77,18 @@ def run_schemes(
                 torch.cuda.synchronize(part.device)
             elapsed += time.perf_counter() - t0
             rates.append(result.sum_rate.detach().double().cpu())
-        rate = torch.cat(rates)
-        ms_per_channel = 1e3 * elapsed / B
-        for b in range(B):
-            rows.append(
-                {
-                    "distance_m": distance_m,
-                    "scheme": scheme,
-                    "channel": b,
-                    "sum_rate": float(rate[b]),
-                    "throughput_gbps": float(rate[b]) * bandwidth_hz / 1e9,
-                    "solve_time_ms": ms_per_channel,
-                }
-            )
+        rows += scheme_rows(scheme, torch.cat(rates), bandwidth_hz=bandwidth_hz, solve_time_ms=1e3 * elapsed / B,
+                            distance_m=distance_m)
     return rows
+
+
+def scheme_rows(scheme: str, rate: torch.Tensor, *, bandwidth_hz: float, solve_time_ms: float,
+                distance_m: float | None = None) -> list[dict]:
+    """One results.csv row per channel from a [B] sum-rate tensor (throughput = bandwidth x sum rate)."""
+    rate = rate.detach().double().cpu()
+    gbps = (throughput_bps(rate, bandwidth_hz) / 1e9).tolist()
+    return [{"distance_m": distance_m, "scheme": scheme, "channel": b, "sum_rate": r, "throughput_gbps": t,
+             "solve_time_ms": solve_time_ms} for b, (r, t) in enumerate(zip(rate.tolist(), gbps))]
 
 
 def summarize(rows: Sequence[dict]) -> list[dict]:
@@ -184,12 +183,8 @@ def ddpg_rows(cfg: DictConfig, channels: Channels, scenario: ScenarioConfig, dis
     t0 = time.perf_counter()
     rate, _, _ = evaluate_policy(cfg.checkpoint, channels, refine_steps=None, device=channels.device)
     ms = 1e3 * (time.perf_counter() - t0) / channels.batch_size
-    rate = rate.detach().double().cpu()
-    return [
-        {"distance_m": distance_m, "scheme": "ddpg_heldout", "channel": b, "sum_rate": float(rate[b]),
-         "throughput_gbps": float(rate[b]) * scenario.bandwidth_hz / 1e9, "solve_time_ms": ms}
-        for b in range(channels.batch_size)
-    ]
+    return scheme_rows("ddpg_heldout", rate, bandwidth_hz=scenario.bandwidth_hz, solve_time_ms=ms,
+                       distance_m=distance_m)
 
 
 @hydra.main(version_base=None, config_path=CONF_DIR, config_name="evaluate")

@@ -43,6 +43,7 @@ from torchrl.data import LazyTensorStorage, TensorDictReplayBuffer
 from .config import CONF_DIR, HELDOUT_NUM_ENVS, resolve_device
 from .envs.config import EnvConfig, resolve_auto
 from .rundir import clean_errors, hydra_run_dir, prepare_run_dir, write_json_atomic
+from .system import throughput_bps
 
 logging.getLogger("torchrl").setLevel(logging.WARNING)  # its per-buffer INFO lines break the progress bar
 log = logging.getLogger(__name__)
@@ -238,7 +239,7 @@ def run(cfg: DictConfig, out_dir: str | Path, *, progress: bool = True) -> dict[
                             "step": step, "episode": episode, "frames": frames, "updates": agent.num_updates,
                             "reward": r, "average_reward": reward_sum / step,
                             "episode_average_reward": ep_sum / max(ep_steps, 1),
-                            "throughput_gbps": r * float(cfg.scenario.bandwidth_hz) / 1e9,
+                            "throughput_gbps": throughput_bps(r, float(cfg.scenario.bandwidth_hz)) / 1e9,
                             "best_reward": float(best.sum_rate.mean()),
                             "loss_actor": float(last["loss_actor"]), "loss_value": float(last["loss_value"]),
                             "lr_actor": lr_a, "lr_critic": lr_c, "sigma": _sigma(agent.exploration),
@@ -284,7 +285,7 @@ def run(cfg: DictConfig, out_dir: str | Path, *, progress: bool = True) -> dict[
 def _evaluate(cfg, out: Path, label: str, eval_set, eval_seed: int, best, device, best_tries: int = 0) -> dict:
     """Classical schemes and DDPG on the same channels -> per-scheme mean sum rate / throughput and the ratio."""
     from .agents.policy import evaluate_policy
-    from .evaluate import run_schemes, scenario_from_cfg, summarize
+    from .evaluate import run_schemes, scenario_from_cfg, scheme_rows, summarize
     from .channel import tx_power_w
 
     scenario = scenario_from_cfg(cfg.scenario)
@@ -310,10 +311,8 @@ def _evaluate(cfg, out: Path, label: str, eval_set, eval_seed: int, best, device
         t1 = time.perf_counter()
         rs = random_search(eval_set, tries, power=tx_power_w(scenario), generator=make_generator(eval_seed + 1, device))
         ms_rs = 1e3 * (time.perf_counter() - t1) / eval_set.batch_size
-        rows += [{"distance_m": None, "scheme": f"random_search_{tries}", "channel": b, "sum_rate": float(rs[b]),
-                  "throughput_gbps": float(rs[b]) * bw / 1e9, "solve_time_ms": ms_rs} for b in range(len(rs))]
-    rows += [{"distance_m": None, "scheme": label, "channel": b, "sum_rate": float(rate[b]),
-              "throughput_gbps": float(rate[b]) * bw / 1e9, "solve_time_ms": ms} for b in range(len(rate))]
+        rows += scheme_rows(f"random_search_{tries}", rs, bandwidth_hz=bw, solve_time_ms=ms_rs)
+    rows += scheme_rows(label, rate, bandwidth_hz=bw, solve_time_ms=ms)
     schemes = {s["scheme"]: {k: v for k, v in s.items() if k not in ("scheme", "distance_m")} for s in summarize(rows)}
     classical = {k: v for k, v in schemes.items() if k != label and not k.startswith("random_search")}
     summary: dict[str, Any] = {"mode": cfg.mode, "label": label, "eval_channels": eval_set.batch_size,

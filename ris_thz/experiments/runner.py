@@ -29,7 +29,7 @@ from tqdm.auto import tqdm
 
 from ..channel import tx_power_w
 from ..config import CONF_DIR, TrainConfig
-from ..evaluate import held_out_channels, resolve_device, run_schemes, scenario_from_cfg
+from ..evaluate import held_out_channels, resolve_device, run_schemes, scenario_from_cfg, scheme_rows
 from ..rundir import atomic_path, write_json_atomic, write_text_atomic
 from .config import KINDS
 
@@ -191,9 +191,7 @@ def run_distance(base: list[str], cfg: DictConfig, out: Path, bar) -> list[dict]
                               seed=int(pcfg.seed), num_channels=int(fig.num_channels))
                 ms = 1e3 * (time.perf_counter() - t0) / int(fig.num_channels)
                 rate = res["best_sum_rate"]
-                new = [{"distance_m": d, "scheme": "drl", "channel": b, "sum_rate": float(rate[b]),
-                        "throughput_gbps": float(rate[b]) * sc.bandwidth_hz / 1e9, "solve_time_ms": ms}
-                       for b in range(rate.numel())]
+                new = scheme_rows("drl", rate, bandwidth_hz=sc.bandwidth_hz, solve_time_ms=ms, distance_m=d)
             else:
                 channels = held_out_channels(sc, int(fig.num_channels), channel_seed, device)
                 new = run_schemes(channels, [curve.method], power=tx_power_w(sc), bandwidth_hz=sc.bandwidth_hz,
