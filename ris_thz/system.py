@@ -137,3 +137,11 @@ def project_unit_modulus(theta: Tensor, eps: float = 1e-20) -> Tensor:
 def phases_from_angles(angles: Tensor) -> Tensor:
     """theta = exp(j phi) for phase shifts phi in rad (the paper's phi_{n_i} in [0, 2 pi))."""
     return torch.polar(torch.ones_like(angles), angles)
+
+
+def random_phases(batch_size: int, ris_elements: Sequence[int], *, generator: torch.Generator | None = None,
+                  device=None, dtype: torch.dtype = torch.complex64) -> list[Tensor]:
+    """Uniform phase shifts phi ~ U[0, 2 pi) per element, theta = exp(j phi): I tensors [B, N_i]."""
+    real = torch.empty((), dtype=dtype).real.dtype
+    return [phases_from_angles(2 * torch.pi * torch.rand(batch_size, n, generator=generator, device=device, dtype=real))
+            for n in ris_elements]

@@ -156,18 +156,17 @@ def random_search(channels: Channels, tries: int, *, power: float, generator: to
     DDPG's evaluation keeps the best of T feasible actions, so it must beat this at the same T to show that
     the policy learned something beyond drawing many candidates."""
     from ..beamforming.linear import rzf, zf_water_filling
-    from ..system import cascaded_channel, phases_from_angles, sum_rate
+    from ..system import cascaded_channel, random_phases, sum_rate
 
     B, K, M = channels.batch_size, channels.num_users, channels.num_antennas
     noise = channels.noise_tensor()
-    real = channels.w.real.dtype
     best = torch.full((B,), float("-inf"), dtype=torch.float64, device=channels.device)
     for start in range(0, int(tries), chunk):
         n = min(chunk, int(tries) - start)
         rep = Channels([h.repeat_interleave(n, 0) for h in channels.H], channels.g.repeat_interleave(n, 0),
                        channels.w.repeat_interleave(n, 0), noise.repeat_interleave(n, 0))
-        phases = [phases_from_angles(2 * torch.pi * torch.rand(B * n, N, generator=generator, device=channels.device,
-                                                                 dtype=real)) for N in channels.ris_elements]
+        phases = random_phases(B * n, channels.ris_elements, generator=generator, device=channels.device,
+                               dtype=channels.dtype)
         h = cascaded_channel(rep.H, rep.g, rep.w, phases)
         F = zf_water_filling(h, power, rep.noise_tensor()) if K <= M else rzf(h, power, rep.noise_tensor())
         rate = sum_rate(h, F, rep.noise_tensor()).to(torch.float64).view(B, n).max(-1).values

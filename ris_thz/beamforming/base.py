@@ -19,7 +19,7 @@ import torch
 
 from ..channel.container import Channels, ChannelSizes
 from ..channel.random import make_generator
-from ..system import cascaded_channel, normalize_power, phases_from_angles, project_unit_modulus, sum_rate
+from ..system import cascaded_channel, normalize_power, project_unit_modulus, random_phases, sum_rate
 
 Tensor = torch.Tensor
 
@@ -88,15 +88,6 @@ class Problem(ChannelSizes):
 
 
 # ---- phase initialisation ---------------------------------------------------------------------------
-def random_phases(batch: int, ris_elements: Sequence[int], generator: torch.Generator, dtype, device) -> list[Tensor]:
-    """Independent uniform phases phi ~ U[0, 2 pi) per element: theta = exp(j phi)."""
-    real = torch.empty((), dtype=dtype).real.dtype
-    return [
-        phases_from_angles(2 * torch.pi * torch.rand(batch, n, generator=generator, dtype=real, device=device))
-        for n in ris_elements
-    ]
-
-
 def ones_phases(batch: int, ris_elements: Sequence[int], dtype, device) -> list[Tensor]:
     """Zero phase shift (Phi_i = I) on every element."""
     return [torch.ones(batch, n, dtype=dtype, device=device) for n in ris_elements]
@@ -127,7 +118,7 @@ def initial_phases(problem: Problem, phases=None, phase_init: str = "ones", batc
     if phase_init == "ones":
         return ones_phases(batch, problem.ris_elements, w.dtype, w.device)
     if phase_init == "random":
-        return random_phases(batch, problem.ris_elements, problem.generator, w.dtype, w.device)
+        return random_phases(batch, problem.ris_elements, generator=problem.generator, device=w.device, dtype=w.dtype)
     raise ValueError(f"phase_init: expected 'ones' or 'random', got {phase_init!r}")
 
 

@@ -9,7 +9,7 @@ import torch
 from omegaconf import DictConfig, OmegaConf
 from torchrl.envs import TransformedEnv
 
-from ..channel import Channels, sample_iid_channels
+from ..channel import Channels, sample_channels, tx_power_w
 from .config import EnvConfig
 from .ris_env import PoolSource, RISEnv, ScenarioSource
 from .transforms import build_transforms, load_or_estimate_stats
@@ -35,30 +35,13 @@ def _get(cfg, key, default=None):
 
 
 def scenario_power(scenario) -> float:
-    """P_t in W: ``ris_thz.channel.tx_power_w`` (iid: the SNR with sigma^2 = 1)."""
-    try:
-        from ..channel import tx_power_w  # type: ignore[attr-defined]
-    except ImportError:
-        tx_power_w = None
-    if tx_power_w is not None:
-        return float(tx_power_w(scenario))
-    return 10 ** (float(scenario.snr_db) / 10) if scenario.kind == "iid" else float(scenario.tx_power_w)
+    """P_t in W (:func:`ris_thz.channel.tx_power_w`; iid: the SNR with sigma^2 = 1)."""
+    return float(tx_power_w(scenario))
 
 
 def scenario_sampler(scenario, device):
-    """``sample(n, generator) -> Channels`` for a ScenarioConfig (``ris_thz.channel.sample_channels``)."""
-    try:
-        from ..channel import sample_channels  # type: ignore[attr-defined]
-    except ImportError:
-        sample_channels = None
-    if sample_channels is not None:
-        return lambda n, gen: sample_channels(scenario, n, generator=gen, device=device)
-    if scenario.kind != "iid":
-        raise ValueError(f"scenario.kind={scenario.kind!r} needs ris_thz.channel.sample_channels (not available yet)")
-    dtype = getattr(torch, scenario.dtype)
-    return lambda n, gen: sample_iid_channels(
-        n, antennas=scenario.antennas, users=scenario.users, ris_elements=[scenario.ris_elements] * scenario.num_hops,
-        generator=gen, device=device, dtype=dtype, noise_power=1.0)
+    """``sample(n, generator) -> Channels`` for a ScenarioConfig (:func:`ris_thz.channel.sample_channels`)."""
+    return lambda n, gen: sample_channels(scenario, n, generator=gen, device=device)
 
 
 def make_base_env(scenario=None, env_cfg: EnvConfig | None = None, *, batch_size: int, seed: int = 0,

@@ -49,7 +49,7 @@ from ..channel import Channels
 from ..system import cascaded_channel, hop_factors, normalize_power, project_unit_modulus, throughput_bps, user_rates
 from .config import EnvConfig, resolve_auto
 from .layout import features_to_complex
-from .solvers import initial_action, precoder_for_phases, random_phases
+from .solvers import initial_action, precoder_for_phases
 
 Tensor = torch.Tensor
 

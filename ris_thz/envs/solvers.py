@@ -1,35 +1,17 @@
 """The two call sites of classical beamforming inside the environment (initial action, phases-mode precoder).
 
-Both go through :func:`ris_thz.beamforming.solve` when it is available and fall back to the closed forms of
-:mod:`ris_thz.beamforming.linear` otherwise, so switching solvers is a change in this file only.
+Closed forms come from :mod:`ris_thz.beamforming.linear`, everything else from :func:`ris_thz.beamforming.solve`.
 """
 
 from __future__ import annotations
 
 import torch
 
-from ..beamforming import linear
+from ..beamforming import linear, solve
 from ..channel import Channels
-from ..system import cascaded_channel, normalize_power, phases_from_angles
+from ..system import normalize_power, random_phases
 
 Tensor = torch.Tensor
-
-
-def _solve():
-    try:
-        from ..beamforming import solve  # type: ignore[attr-defined]
-    except ImportError:  # the solver registry is not there yet
-        return None
-    return solve
-
-
-def random_phases(batch: int, ris_elements: list[int], generator, device, dtype) -> list[Tensor]:
-    """Uniform phases theta = exp(j phi), phi ~ U[0, 2 pi) (any |Phi_i(n, n)| = 1 is a valid start)."""
-    real = torch.empty((), dtype=dtype).real.dtype
-    return [
-        phases_from_angles(2 * torch.pi * torch.rand(batch, n, generator=generator, device=device, dtype=real))
-        for n in ris_elements
-    ]
 
 
 def random_precoder(batch: int, antennas: int, users: int, power: float, generator, device, dtype) -> Tensor:
@@ -44,23 +26,12 @@ def initial_action(name: str, channels: Channels, power: float, generator) -> tu
     B, M, K = channels.batch_size, channels.num_antennas, channels.num_users
     dev, dt = channels.device, channels.dtype
     if name == "random":
-        phases = random_phases(B, channels.ris_elements, generator, dev, dt)
+        phases = random_phases(B, channels.ris_elements, generator=generator, device=dev, dtype=dt)
         return random_precoder(B, M, K, power, generator, dev, dt), phases
-    solve = _solve()
-    if solve is not None:
-        bf = solve(name, channels, power=power, noise_power=channels.noise_tensor(), generator=generator)
-        return bf.F.to(dt), [p.to(dt) for p in bf.phases]
-    # Fallback until ris_thz.beamforming.solve exists: random phases, then ZF directions (Method I, equal
-    # power per unit-norm null-space direction) or RZF (an approximation of Method II's max-min SINR).
-    phases = random_phases(B, channels.ris_elements, generator, dev, dt)
-    h_eff = cascaded_channel(channels.H, channels.g, channels.w, phases)
-    if name == "method1":
-        directions = linear.zf_directions(h_eff)
-        directions = directions / directions.abs().square().sum(-2, keepdim=True).sqrt()
-        return normalize_power(directions, power), phases
-    if name == "method2":
-        return linear.rzf(h_eff, power, channels.noise_tensor()), phases
-    raise ValueError(f"env.init: unknown initialisation {name!r}")
+    if name not in ("method1", "method2"):
+        raise ValueError(f"env.init: unknown initialisation {name!r}")
+    bf = solve(name, channels, power=power, noise_power=channels.noise_tensor(), generator=generator)
+    return bf.F.to(dt), [p.to(dt) for p in bf.phases]
 
 
 def precoder_for_phases(name: str, h_eff: Tensor, power: float, noise: Tensor, generator=None) -> Tensor:
@@ -73,12 +44,6 @@ def precoder_for_phases(name: str, h_eff: Tensor, power: float, noise: Tensor, g
         return linear.rzf(h_eff, power, noise)
     if name == "mrt":
         return linear.mrt(h_eff, power)
-    solve = _solve()
-    if solve is None:
-        raise ValueError(
-            f"env.phases_precoder={name!r} needs ris_thz.beamforming.solve, which is not available; "
-            "use zf_wf, zf, rzf or mrt"
-        )
     # The composite channel as a RIS-free system (I = 0): solving it optimises F for the given phases.
     bf = solve(name, Channels(H=[], g=None, w=h_eff, noise_power=noise), power=power, noise_power=noise,
                generator=generator)
