@@ -68,6 +68,14 @@ class Agent:
         self.actor.train(mode)
         self.critic.train(mode)
 
+    def _descend(self, loss: torch.Tensor, optim: torch.optim.Optimizer, params) -> None:
+        """One gradient step on ``loss`` (with optional gradient-norm clipping)."""
+        optim.zero_grad(set_to_none=True)
+        loss.backward()
+        if self.cfg.grad_clip > 0:
+            torch.nn.utils.clip_grad_norm_(_trainable(params), self.cfg.grad_clip)
+        optim.step()
+
     def update(self, batch: TensorDictBase) -> dict[str, float]:
         cfg = self.cfg
         if cfg.reward_scale != 1.0:
@@ -75,17 +83,9 @@ class Agent:
             batch.set(("next", "reward"), batch.get(("next", "reward")) * cfg.reward_scale)
         # Critic first, then the actor against the updated critic (torchrl sota-implementations/ddpg order).
         loss_value, _ = self.loss.loss_value(batch)
-        self.optim_critic.zero_grad(set_to_none=True)
-        loss_value.backward()
-        if cfg.grad_clip > 0:
-            torch.nn.utils.clip_grad_norm_(_trainable(self.loss.value_network_params), cfg.grad_clip)
-        self.optim_critic.step()
+        self._descend(loss_value, self.optim_critic, self.loss.value_network_params)
         loss_actor, _ = self.loss.loss_actor(batch)
-        self.optim_actor.zero_grad(set_to_none=True)
-        loss_actor.backward()
-        if cfg.grad_clip > 0:
-            torch.nn.utils.clip_grad_norm_(_trainable(self.loss.actor_network_params), cfg.grad_clip)
-        self.optim_actor.step()
+        self._descend(loss_actor, self.optim_actor, self.loss.actor_network_params)
         self.num_updates += 1
         if self.num_updates % max(1, cfg.target_update_interval) == 0:
             self.target_updater.step()
