@@ -2,7 +2,7 @@
 
 ``<run dir>/checkpoint.pt`` is replaced in a single rename every ``budget.checkpoint_interval`` env steps and at
 the end, so a killed run always leaves the previous complete checkpoint behind. The resolved config travels
-inside the file: :func:`ris_thz.agents.policy.load_policy` needs nothing else.
+inside the file: :func:`ris_thz.training.load_policy` needs nothing else.
 """
 
 from __future__ import annotations

@@ -58,9 +58,8 @@ def figure_dirs(root: Path) -> list[Path]:
             target = root / meta.parent.name
             target.mkdir(exist_ok=True)
             for f in meta.parent.iterdir():
-                if f.is_file():
-                    name = f.name if f.suffix != ".csv" and ".part" not in f.name else f"{f.name}"
-                    shutil.copy2(f, target / name)
+                if f.is_file():  # CSV parts keep their .partN names and are concatenated by load_figure
+                    shutil.copy2(f, target / f.name)
             for png in meta.parent.glob("scenario_*.png"):
                 shutil.copy2(png, target / png.name)
         dirs = sorted({p.parent for p in root.glob("*/figure.json")})

@@ -22,6 +22,8 @@ from collections.abc import Sequence
 
 import torch
 
+from .channel.random import real_dtype
+
 Tensor = torch.Tensor
 
 
@@ -142,6 +144,6 @@ def phases_from_angles(angles: Tensor) -> Tensor:
 def random_phases(batch_size: int, ris_elements: Sequence[int], *, generator: torch.Generator | None = None,
                   device=None, dtype: torch.dtype = torch.complex64) -> list[Tensor]:
     """Uniform phase shifts phi ~ U[0, 2 pi) per element, theta = exp(j phi): I tensors [B, N_i]."""
-    real = torch.empty((), dtype=dtype).real.dtype
+    real = real_dtype(dtype)
     return [phases_from_angles(2 * torch.pi * torch.rand(batch_size, n, generator=generator, device=device, dtype=real))
             for n in ris_elements]

@@ -21,7 +21,7 @@ from ris_thz.beamforming import (
 from ris_thz.beamforming.ao import _blocks
 from ris_thz.beamforming.base import initial_phases, normalise
 from ris_thz.beamforming.phases import element_sweep, hop_factors, mm_step, quadratic_value, wmmse_phase_quadratic
-from ris_thz.beamforming.wmmse import default_initial_precoder
+from ris_thz.beamforming.linear import closed_form_precoder
 from ris_thz.channel import Channels, make_generator, sample_iid_channels
 from ris_thz.system import cascaded_channel, project_unit_modulus, sinr, sum_rate
 
@@ -189,7 +189,7 @@ def test_phase_quadratic_is_wmmse_objective_and_steps_descend():
     prob, _ = normalise(ch, 1000.0, None, make_generator(0))
     th = initial_phases(prob, None, "random")
     h = prob.h_eff(th)
-    F = default_initial_precoder(h, 1.0, 1.0)
+    F = closed_form_precoder(h, 1.0, 1.0)
     u, om, rate = _blocks(h, F)
 
     def wmmse_obj(theta):

@@ -10,7 +10,9 @@ from hydra import compose, initialize_config_dir
 
 from ris_thz.beamforming import solve
 from ris_thz.config import CONF_DIR
-from ris_thz.evaluate import ci95, evaluate, held_out_channels, run_schemes, scenario_from_cfg, summarize
+from ris_thz.channel.config import as_scenario_config as scenario_from_cfg
+from ris_thz.evaluate import evaluate
+from ris_thz.evaluation import ci95, heldout_channels as held_out_channels, run_schemes, summarize
 
 
 def compose_eval(overrides):

@@ -8,7 +8,7 @@ from hydra.errors import ConfigCompositionException
 from omegaconf import OmegaConf
 
 from ris_thz.config import CONF_DIR
-from ris_thz.train import effective_config
+from ris_thz.config import effective_config
 
 
 def _compose(overrides=(), hydra_cfg=False):

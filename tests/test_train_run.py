@@ -12,7 +12,9 @@ import torch
 from hydra import compose, initialize_config_dir
 
 from ris_thz.config import CONF_DIR
-from ris_thz.train import effective_config, heldout_channels, resolve_device, run
+from ris_thz.config import effective_config, resolve_device
+from ris_thz.evaluation import heldout_set as heldout_channels
+from ris_thz.training import run
 
 TINY = [
     "scenario=iid", "hop=1", "users=2", "antennas=2", "ris_elements=2", "budget=smoke", "num_envs=8",
@@ -74,10 +76,10 @@ def test_resume_continues_the_step_count(tmp_path, monkeypatch):
 def test_ddpg_policy_beats_the_random_phase_floor(tmp_path):
     """A real learning test: the trained deterministic actor's single action (no best-of-T search) on a fixed
     pool of channels (online mode) against uniformly random phases with the same closed-form precoder."""
-    from ris_thz.agents.policy import evaluate_policy
+    from ris_thz.training import evaluate_policy
     from ris_thz.beamforming import solve
     from ris_thz.channel import make_generator, tx_power_w
-    from ris_thz.evaluate import scenario_from_cfg
+    from ris_thz.channel.config import as_scenario_config as scenario_from_cfg
 
     torch.manual_seed(0)
     cfg = _cfg("mode=online", "users=2", "antennas=2", "ris_elements=4", "budget.eval_channels=4",

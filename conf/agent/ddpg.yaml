@@ -2,7 +2,12 @@
 # change the channel), so gamma = 0; the actor outputs the RIS phases only and the env computes the precoder
 # in closed form (env.phases_precoder, ZF + water-filling by default); batched envs, a bigger minibatch and
 # several updates per env step.
+defaults:
+  - ddpg_schema
+  - _self_
+
 name: ddpg
+algorithm: ddpg
 gamma: 0.0
 actor_lr: ${lr}
 critic_lr: ${lr}

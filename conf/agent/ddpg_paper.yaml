@@ -1,7 +1,12 @@
 # The paper's recipe (Table I, Algorithm 1): full action (F and every Phi_i, D_a = 2MK + 2 sum N_i),
 # beta = 0.99, W = 16, one update and one soft target update (U = 1) per env step.
 # mu^(t) = lambda mu^(t-1) is read as mu <- (1 - lambda) mu per episode (see AgentConfig.lr_decay_mode).
+defaults:
+  - ddpg_schema
+  - _self_
+
 name: ddpg_paper
+algorithm: ddpg
 gamma: 0.99          # beta
 actor_lr: ${lr}      # mu_a
 critic_lr: ${lr}     # mu_c

@@ -1,5 +1,10 @@
 # Wide networks for large N_i (same layout as network=paper).
+defaults:
+  - mlp_schema
+  - _self_
+
 name: large
+kind: mlp
 actor_hidden: [1024, 1024]
 critic_hidden: [1024, 1024]
 batch_norm: true

@@ -1,5 +1,10 @@
 # Input, two hidden layers with batch norm between them, output (paper Section IV.A); tanh in the critic.
+defaults:
+  - mlp_schema
+  - _self_
+
 name: paper
+kind: mlp
 actor_hidden: [512, 512]
 critic_hidden: [512, 512]
 batch_norm: true

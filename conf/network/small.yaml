@@ -1,5 +1,10 @@
 # Small widths for tests and tiny problems (same layout as network=paper).
+defaults:
+  - mlp_schema
+  - _self_
+
 name: small
+kind: mlp
 actor_hidden: [128, 128]
 critic_hidden: [128, 128]
 batch_norm: true

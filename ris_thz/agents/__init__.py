@@ -1,3 +1,4 @@
-"""DDPG agent: networks (``networks``), TorchRL assembly (``ddpg.make_agent``), running a trained policy
-(``policy.evaluate_policy``) and the Hydra schemas (``config``). Submodules are imported on use (torchrl is
-heavy and ``ris_thz.config`` only needs the schemas)."""
+"""Learners' models: the schemas of the ``agent`` / ``network`` groups (``config``), actor / critic networks
+(``networks``) and the DDPG assembly from TorchRL pieces (``ddpg.make_agent``). Training loops live in
+:mod:`ris_thz.training`, running a policy in :mod:`ris_thz.evaluation`. Submodules are imported on use (torchrl
+is heavy and ``ris_thz.config`` only needs the schemas)."""

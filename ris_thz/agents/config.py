@@ -1,5 +1,9 @@
 """Schemas of the Hydra groups ``agent``, ``network`` and ``budget`` (one dataclass per component).
 
+``agent=<preset>`` composes one of :data:`AGENT_SCHEMAS` (selected by the preset's ``defaults: [<algorithm>_schema]``),
+``network=<preset>`` one of :data:`NETWORK_SCHEMAS`; a new agent adds its dataclass here, a YAML preset in
+``conf/agent/`` and one :func:`ris_thz.training.register_agent` entry.
+
 Step vocabulary used everywhere in training: one *env step* advances all ``num_envs`` batched environments
 once (``num_envs`` frames); an *update* is one gradient step of critic and actor on a minibatch of ``W``
 transitions. The paper's Algorithm 1 has one environment and one update per env step.
@@ -12,7 +16,7 @@ from typing import Any, Optional
 
 
 @dataclass
-class NetworkConfig:
+class MLPConfig:
     """Actor / critic widths (paper Section IV.A: FC input layer, two hidden layers, output).
 
     Layout of both networks: ``Linear(in, h1) -> act -> [BatchNorm(h1)] -> Linear(h1, h2) -> act -> Linear(h2, out)``,
@@ -22,6 +26,7 @@ class NetworkConfig:
     """
 
     name: str = "paper"
+    kind: str = "mlp"  # the NETWORK_SCHEMAS key
     actor_hidden: list[int] = field(default_factory=lambda: [512, 512])
     critic_hidden: list[int] = field(default_factory=lambda: [512, 512])
     batch_norm: bool = True  # between the two hidden layers (paper)
@@ -35,8 +40,21 @@ class NetworkConfig:
     critic_action_layer: int = 1
 
 
+NetworkConfig = MLPConfig  # the fully connected actor / critic of the paper
+
+
 @dataclass
-class AgentConfig:
+class AgentBase:
+    """Fields every agent schema has: its preset ``name``, the registry key ``algorithm`` (labels read
+    ``<algorithm>_<mode>``, e.g. ``ddpg_heldout``) and the env keys its preset chooses."""
+
+    name: str = "ddpg"
+    algorithm: str = "ddpg"
+    env_overrides: dict[str, Any] = field(default_factory=dict)  # e.g. {action_mode: full} for the paper recipe
+
+
+@dataclass
+class DDPGConfig(AgentBase):
     """DDPG hyper-parameters (paper Table I). ``actor_lr``/``critic_lr`` default to the top-level ``lr``.
 
     ``lr_decay_mode`` interprets the paper's mu^(t) = lambda mu^(t-1) with lambda = 0.005, which taken
@@ -47,7 +65,6 @@ class AgentConfig:
       * ``none``         constant mu.
     """
 
-    name: str = "ddpg"
     gamma: float = 0.0  # beta in the paper (0.99); 0 treats the task as the contextual bandit it is
     actor_lr: float = 1e-3  # mu_a
     critic_lr: float = 1e-3  # mu_c
@@ -66,7 +83,9 @@ class AgentConfig:
     grad_clip: float = 0.0  # 0 = off; max global grad norm otherwise
     reward_scale: float = 1.0  # the critic regresses reward_scale * r (metrics report raw sum rates)
     eval_noise_sigma: float = 0.0  # Gaussian noise on the actor's reals during evaluation refinement (0 = deterministic)
-    env_overrides: dict[str, Any] = field(default_factory=dict)  # e.g. {action_mode: full} for the paper recipe
+
+
+AgentConfig = DDPGConfig  # the default agent
 
 
 @dataclass
@@ -83,3 +102,7 @@ class BudgetConfig:
     checkpoint_interval: int = 1000  # env steps between checkpoints (and one at the end)
     max_seconds: Optional[float] = None  # wall-clock cap on training (then evaluate and finish)
     num_threads: int = 1  # torch intra-op CPU threads (0 = torch's default); small nets are fastest on 1
+
+
+AGENT_SCHEMAS: dict[str, type] = {"ddpg": DDPGConfig}  # algorithm -> schema (ConfigStore: agent/<key>_schema)
+NETWORK_SCHEMAS: dict[str, type] = {"mlp": MLPConfig}  # kind -> schema (ConfigStore: network/<key>_schema)

@@ -16,7 +16,8 @@ from torchrl.data import Bounded
 from torchrl.modules import AdditiveGaussianModule, OrnsteinUhlenbeckProcessModule
 from torchrl.objectives import DDPGLoss, SoftUpdate
 
-from .config import AgentConfig, NetworkConfig
+from .config import DDPGConfig as AgentConfig
+from .config import MLPConfig as NetworkConfig
 from .networks import make_actor, make_critic
 
 LR_DECAY_MODES = ("per_step", "per_episode", "weight_decay", "none")
@@ -91,6 +92,15 @@ class Agent:
             self.target_updater.step()
         self.schedule.after_update()
         return {"loss_actor": loss_actor.detach(), "loss_value": loss_value.detach()}
+
+    def lrs(self) -> list[float]:
+        """Current (actor, critic) learning rates."""
+        return self.schedule.lrs()
+
+    def set_lrs(self, lrs: list[float]) -> None:
+        for lr, opt in zip(lrs, self.schedule.optimizers):
+            for group in opt.param_groups:
+                group["lr"] = lr
 
     # ---- checkpoint state ----------------------------------------------------------------------------
     def state_dict(self) -> dict:

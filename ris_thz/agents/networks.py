@@ -103,7 +103,7 @@ class Critic(nn.Module):
         if len(hidden) < 2 or any(int(h) <= 0 for h in hidden):
             raise ValueError(f"network.critic_hidden: expected at least two positive widths, got {hidden}")
         act = _activation(cfg.critic_activation)
-        self.action_layer = int(getattr(cfg, "critic_action_layer", 1))
+        self.action_layer = int(cfg.critic_action_layer)
         if self.action_layer not in (0, 1):
             raise ValueError(f"network.critic_action_layer: expected 0 (input) or 1 (second hidden layer), "
                              f"got {self.action_layer}")

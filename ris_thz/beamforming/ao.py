@@ -21,9 +21,10 @@ from __future__ import annotations
 import torch
 
 from ..system import project_unit_modulus
-from .base import Problem, multistart_phases, select_restart
+from .base import Problem, best_of_restarts, multistart_phases, select_restart
 from .phases import element_sweep, hop_factors, mm_step, wmmse_phase_quadratic
-from .wmmse import default_initial_precoder, mmse_receivers_and_weights, wmmse_precoder_step
+from .linear import closed_form_precoder
+from .wmmse import mmse_receivers_and_weights, wmmse_precoder_step
 
 Tensor = torch.Tensor
 
@@ -66,9 +67,9 @@ def alternating_optimisation(
     ]
 
     h = prob.h_eff(theta)
-    F = default_initial_precoder(h, 1.0, 1.0)
+    F = closed_form_precoder(h, 1.0, 1.0)
     u, omega, rate = _blocks(h, F)
-    history = [rate.view(restarts, B).max(0).values]
+    history = [best_of_restarts(rate, restarts)[0]]
     beta = torch.full_like(rate, 1.0)  # per-problem extrapolation factor
     prev = [t.clone() for t in theta]
     stall, it, rejected, accepted_extra = 0, 0, 0, 0
@@ -100,12 +101,12 @@ def alternating_optimisation(
             h = torch.where(keep.view(-1, 1, 1), h_new, h)
             u, omega, rate = (torch.where(keep.view(-1, *[1] * (x.ndim - 1)), x, y) for x, y in zip(blocks, (u, omega, rate)))
             beta = torch.where(keep, (beta * 1.5).clamp_max(max_extrapolation), torch.full_like(beta, 1.0))
-        history.append(rate.view(restarts, B).max(0).values)
+        history.append(best_of_restarts(rate, restarts)[0])
         improved = float(((rate - start_rate) / start_rate.abs().clamp_min(1.0)).max())
         stall = stall + 1 if improved < tol else 0
         if stall >= patience:
             break
-    best, idx = rate.view(restarts, B).max(0)
+    best, idx = best_of_restarts(rate, restarts)
     return {
         "F": select_restart(F, idx, restarts),
         "phases": [select_restart(t, idx, restarts) for t in theta],

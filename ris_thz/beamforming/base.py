@@ -82,6 +82,13 @@ class Problem(ChannelSizes):
         rep = lambda t: t.repeat(restarts, *([1] * (t.ndim - 1)))  # noqa: E731
         return Problem([rep(h) for h in self.H], rep(self.g), rep(self.w), self.generator)
 
+    def repeat_interleave(self, copies: int) -> "Problem":
+        """Stack ``copies`` copies per channel: index b * copies + j is copy j of channel b."""
+        if copies == 1:
+            return self
+        rep = lambda t: t.repeat_interleave(copies, 0)  # noqa: E731
+        return Problem([rep(h) for h in self.H], rep(self.g), rep(self.w), self.generator)
+
     def direct_only(self) -> "Problem":
         """The same problem without RISs (only the direct links w)."""
         return Problem([], self.w.new_zeros(self.batch_size, self.num_users, 0), self.w, self.generator)
@@ -130,7 +137,7 @@ def multistart_phases(problem: Problem, phases, phase_init: str, restarts: int, 
     water-filling if K <= M, else RZF) and the best ``restarts - 1`` of every channel are kept (screened
     multi-start).
     """
-    from .linear import rzf, zf_water_filling  # local import: linear does not depend on base
+    from .linear import closed_form_precoder  # local import: linear does not depend on base
 
     if restarts < 1:
         raise ValueError(f"restarts: must be >= 1, got {restarts}")
@@ -145,7 +152,7 @@ def multistart_phases(problem: Problem, phases, phase_init: str, restarts: int, 
     if screen > 1:
         big = problem.repeat(draws)
         h = big.h_eff(extra)
-        F = zf_water_filling(h, 1.0, 1.0) if problem.num_users <= problem.num_antennas else rzf(h, 1.0, 1.0)
+        F = closed_form_precoder(h, 1.0, 1.0)
         score = sum_rate(h, F, 1.0).view(draws, B)
         top = score.topk(restarts - 1, dim=0).indices  # [restarts - 1, B]
         cols = torch.arange(B, device=top.device)

@@ -74,6 +74,20 @@ def zf_water_filling(h_eff: Tensor, power: Tensor | float, noise_power: Tensor |
     return unit * powers.sqrt().to(unit.dtype).unsqueeze(-2)
 
 
+def closed_form_name(users: int, antennas: int) -> str:
+    """The closed-form precoder used wherever F is not optimised: ``zf_wf`` when K <= M (zero forcing needs a
+    free dimension per user), else ``rzf``."""
+    return "zf_wf" if users <= antennas else "rzf"
+
+
+def closed_form_precoder(h_eff: Tensor, power: Tensor | float, noise_power: Tensor | float) -> Tensor:
+    """F of :func:`closed_form_name` for h_eff [B, K, M]: ZF + water-filling (K <= M) or RZF, full power."""
+    K, M = h_eff.shape[-2:]
+    if closed_form_name(K, M) == "zf_wf":
+        return zf_water_filling(h_eff, power, noise_power)
+    return rzf(h_eff, power, noise_power)
+
+
 def rzf(h_eff: Tensor, power: Tensor | float, noise_power: Tensor | float) -> Tensor:
     """Regularised ZF / MMSE precoder H^H (H H^H + (K sigma^2 / P) I)^{-1}, full power. Any K."""
     K = h_eff.shape[-2]

@@ -21,9 +21,9 @@ from __future__ import annotations
 import torch
 
 from ..system import normalize_power, sum_rate
-from .base import Problem, initial_phases, select_restart
-from .linear import rzf, zf_water_filling
-from .wmmse import default_initial_precoder, wmmse
+from .base import Problem, best_of_restarts, initial_phases, select_restart
+from .linear import closed_form_precoder, rzf, zf_water_filling
+from .wmmse import wmmse
 
 Tensor = torch.Tensor
 
@@ -77,7 +77,7 @@ def riemannian_ascent(
     X = None
     if precoder == "joint":
         with torch.no_grad():
-            X0 = default_initial_precoder(prob.h_eff(theta0), 1.0, 1.0)
+            X0 = closed_form_precoder(prob.h_eff(theta0), 1.0, 1.0)
         X = torch.view_as_real(X0).clone().requires_grad_(True)
         params.append(X)
     opt = torch.optim.Adam(params, lr=lr)
@@ -94,7 +94,7 @@ def riemannian_ascent(
     best_rate = rate.detach().clone()
     best_theta = [t.detach().clone() for t in theta]
     best_F = F.detach().clone()
-    history = [best_rate.view(restarts, B).max(0).values]
+    history = [best_of_restarts(best_rate, restarts)[0]]
     stall, it = 0, 0
     for it in range(1, max_iters + 1):
         opt.zero_grad(set_to_none=True)
@@ -109,11 +109,11 @@ def riemannian_ascent(
             best_rate = torch.where(better, rate, best_rate)
             best_theta = [torch.where(better.unsqueeze(-1), t, b) for t, b in zip(theta, best_theta)]
             best_F = torch.where(better.view(-1, 1, 1), F, best_F)
-            history.append(best_rate.view(restarts, B).max(0).values)
+            history.append(best_of_restarts(best_rate, restarts)[0])
         stall = stall + 1 if gain < tol else 0
         if stall >= patience:
             break
-    _, idx = best_rate.view(restarts, B).max(0)
+    _, idx = best_of_restarts(best_rate, restarts)
     theta = [select_restart(t, idx, restarts) for t in best_theta]
     F = select_restart(best_F, idx, restarts)
     polish = 0

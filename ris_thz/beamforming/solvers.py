@@ -8,9 +8,12 @@ rescales. Fixed-phase precoders take ``phases=`` (list of I tensors [B, N_i] or 
 
 from __future__ import annotations
 
+import torch
+
+from ..system import sum_rate
 from .ao import alternating_optimisation
 from .base import Problem, initial_phases, ones_phases, register_solver
-from .linear import _require_zf_feasible, mrt, rzf, zf, zf_water_filling
+from .linear import _require_zf_feasible, closed_form_name, mrt, rzf, zf, zf_water_filling
 from .maxmin import maxmin_precoder
 from .nullspace import method1_precoder
 from .rcg import riemannian_ascent
@@ -94,18 +97,40 @@ def _method2(problem: Problem, phases=None, phase_init: str = "ones", max_iters:
 
 
 @register_solver("random")
-def _random(problem: Problem, precoder: str = "auto") -> dict:
-    """Floor: uniformly random phases and a fixed-phase precoder (``auto`` = zf_wf if K <= M, else rzf)."""
+def _random(problem: Problem, precoder: str = "auto", tries: int = 1, chunk: int = 64) -> dict:
+    """Random search: the best of ``tries`` uniformly random phase draws per channel, each with a fixed-phase
+    precoder (``auto`` = zf_wf if K <= M, else rzf). ``tries=1`` is the floor (one random draw); the
+    reference for any best-of-T result (a learner's T evaluated actions must beat it at the same T).
+
+    Draws come in chunks of ``chunk`` per channel (index b * n + j = draw j of channel b)."""
     K, M = problem.num_users, problem.num_antennas
     if precoder == "auto":
-        precoder = "zf_wf" if K <= M else "rzf"
+        precoder = closed_form_name(K, M)
     if precoder not in _CLOSED_FORM:
         raise ValueError(f"precoder: expected 'auto' or one of {sorted(_CLOSED_FORM)}, got {precoder!r}")
-    theta = initial_phases(problem, None, "random")
-    h = problem.h_eff(theta)
-    if precoder in ("zf", "zf_wf"):
-        _require_zf_feasible(h, precoder)
-    return _fixed(_CLOSED_FORM[precoder](h), theta, info={"precoder": precoder})
+    if int(tries) < 1:
+        raise ValueError(f"tries: must be >= 1, got {tries}")
+    B = problem.batch_size
+    best_rate, best_F, best_theta = None, None, None
+    for start in range(0, int(tries), int(chunk)):
+        n = min(int(chunk), int(tries) - start)
+        rep = problem.repeat_interleave(n)
+        theta = initial_phases(rep, None, "random")
+        h = rep.h_eff(theta)
+        if precoder in ("zf", "zf_wf"):
+            _require_zf_feasible(h, precoder)
+        F = _CLOSED_FORM[precoder](h)
+        rate, j = sum_rate(h, F, 1.0).view(B, n).max(-1)
+        pick = torch.arange(B, device=rate.device) * n + j
+        F, theta = F[pick], [t[pick] for t in theta]
+        if best_rate is None:
+            best_rate, best_F, best_theta = rate, F, theta
+            continue
+        better = rate > best_rate
+        best_rate = torch.where(better, rate, best_rate)
+        best_F = torch.where(better.view(-1, 1, 1), F, best_F)
+        best_theta = [torch.where(better.view(-1, 1), a, b) for a, b in zip(theta, best_theta)]
+    return _fixed(best_F, best_theta, info={"precoder": precoder, "tries": int(tries)})
 
 
 # AO and the Riemannian reference take their options straight from their own signatures.

@@ -24,7 +24,7 @@ from __future__ import annotations
 import torch
 
 from ..system import normalize_power, sum_rate
-from .linear import rzf, zf_water_filling
+from .linear import closed_form_precoder
 
 Tensor = torch.Tensor
 
@@ -64,12 +64,6 @@ def wmmse_precoder_step(h_eff: Tensor, u: Tensor, omega: Tensor, power, noise_po
     return normalize_power(F, power)
 
 
-def default_initial_precoder(h_eff: Tensor, power, noise_power) -> Tensor:
-    """ZF water-filling when K <= M, else regularised ZF (both full power)."""
-    K, M = h_eff.shape[-2:]
-    return zf_water_filling(h_eff, power, noise_power) if K <= M else rzf(h_eff, power, noise_power)
-
-
 def wmmse(
     h_eff: Tensor,
     power,
@@ -85,14 +79,14 @@ def wmmse(
     Args:
         h_eff: [B, K, M] composite channel.
         power: P_t (W), scalar or [B]. noise_power: sigma^2 (W), scalar or [B].
-        F0: [B, M, K] start (default :func:`default_initial_precoder`).
+        F0: [B, M, K] start (default :func:`~.linear.closed_form_precoder`).
         max_iters: maximum iterations; stops early when every channel improves by < tol (relative).
         alpha: user weights [K] or [B, K] (default 1: sum rate).
 
     Returns:
         F [B, M, K] with tr(F F^H) = P_t and the history [T + 1, B] of sum rates (bit/s/Hz, unweighted).
     """
-    F = default_initial_precoder(h_eff, power, noise_power) if F0 is None else normalize_power(F0, power)
+    F = closed_form_precoder(h_eff, power, noise_power) if F0 is None else normalize_power(F0, power)
     noise = _batch(noise_power, h_eff.real).squeeze(-1)
     history = [sum_rate(h_eff, F, noise)]
     for _ in range(max_iters):
@@ -105,4 +99,4 @@ def wmmse(
     return F, torch.stack(history)
 
 
-__all__ = ["default_initial_precoder", "mmse_receivers_and_weights", "wmmse", "wmmse_precoder_step"]
+__all__ = ["mmse_receivers_and_weights", "wmmse", "wmmse_precoder_step"]

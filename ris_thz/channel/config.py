@@ -64,15 +64,18 @@ class ScenarioConfig:
     dtype: str = "complex64"  # complex64 | complex128
 
 
-def as_scenario_config(cfg) -> ScenarioConfig:
-    """A :class:`ScenarioConfig` from a ScenarioConfig, a (possibly unresolved) DictConfig node or a dict.
+def as_scenario_config(cfg, **changes) -> ScenarioConfig:
+    """A :class:`ScenarioConfig` from a ScenarioConfig, a (possibly unresolved) DictConfig node or a dict,
+    with optional field ``changes`` (e.g. ``distance_m=5.0``).
 
     Interpolations such as ``${hop}`` are resolved against the node's root config; missing keys take the
     schema defaults; unknown keys raise (OmegaConf's ``ConfigKeyError``).
     """
-    if isinstance(cfg, ScenarioConfig):
-        return cfg
-    from omegaconf import DictConfig, OmegaConf
+    import dataclasses
 
-    data = OmegaConf.to_container(cfg, resolve=True) if isinstance(cfg, DictConfig) else dict(cfg)
-    return OmegaConf.to_object(OmegaConf.merge(OmegaConf.structured(ScenarioConfig), data))
+    if not isinstance(cfg, ScenarioConfig):
+        from omegaconf import DictConfig, OmegaConf
+
+        data = OmegaConf.to_container(cfg, resolve=True) if isinstance(cfg, DictConfig) else dict(cfg)
+        cfg = OmegaConf.to_object(OmegaConf.merge(OmegaConf.structured(ScenarioConfig), data))
+    return dataclasses.replace(cfg, **changes) if changes else cfg

@@ -6,7 +6,6 @@ from collections.abc import Sequence
 from dataclasses import dataclass, field
 
 import torch
-from tensordict import TensorDict
 
 Tensor = torch.Tensor
 
@@ -116,31 +115,3 @@ class Channels(ChannelSizes):
         if isinstance(noise, Tensor) and noise.ndim == 1:
             noise = noise[index]
         return Channels([h[index] for h in self.H], self.g[index], self.w[index], noise, dict(self.meta))
-
-    def to_tensordict(self) -> TensorDict:
-        """Flat TensorDict ``{"H_1", ..., "H_I", "g", "w", "noise_power"}`` with batch size [B]."""
-        data = {f"H_{i + 1}": h for i, h in enumerate(self.H)}
-        data.update(g=self.g, w=self.w, noise_power=self.noise_tensor())
-        return TensorDict(data, batch_size=[self.batch_size], device=self.device)
-
-    @classmethod
-    def from_tensordict(cls, td: TensorDict, num_hops: int) -> "Channels":
-        return cls(
-            H=[td[f"H_{i + 1}"] for i in range(num_hops)],
-            g=td["g"],
-            w=td["w"],
-            noise_power=td["noise_power"],
-        )
-
-    @staticmethod
-    def cat(parts: Sequence["Channels"]) -> "Channels":
-        """Concatenate channel batches with the same sizes along the batch dimension."""
-        first = parts[0]
-        noise = torch.cat([p.noise_tensor() for p in parts])
-        return Channels(
-            [torch.cat([p.H[i] for p in parts]) for i in range(first.num_hops)],
-            torch.cat([p.g for p in parts]),
-            torch.cat([p.w for p in parts]),
-            noise,
-            dict(first.meta),
-        )

@@ -8,6 +8,7 @@ import torch
 
 from .geometry import LinkGeometry
 from .pathloss import element_gain, los_gain
+from .random import draw_device, real_dtype
 
 Tensor = torch.Tensor
 
@@ -20,8 +21,7 @@ def carrier_phase(distance_m: Tensor, wavelength_m: float, dtype: torch.dtype = 
     """
     cycles = distance_m / wavelength_m
     angle = (-2 * math.pi) * (cycles - cycles.floor())
-    real_dtype = torch.empty((), dtype=dtype).real.dtype
-    angle = angle.to(real_dtype)
+    angle = angle.to(real_dtype(dtype))
     return torch.polar(torch.ones_like(angle), angle)
 
 
@@ -89,15 +89,15 @@ def rician_fading(
         complex tensor of shape ``batch_shape``.
     """
     los_w, nlos_w = rician_weights(k_factor)
-    real_dtype = los_phase.real.dtype
-    amp = amplitude.to(real_dtype)
+    real = los_phase.real.dtype
+    amp = amplitude.to(real)
     los = (los_w * amp) * los_phase
     if nlos_w == 0:
         return los.expand(batch_shape).contiguous()
     # Draw the real and imaginary parts directly and mix in place: two passes over the [B, ..., R, T] tensor
     # (this is the hot loop of the sampler; it is bound by the Gaussian draws).
-    rand_device = generator.device if generator is not None else device
-    out = torch.randn(*batch_shape, 2, generator=generator, device=rand_device, dtype=real_dtype).to(device)
+    rand_device = draw_device(generator, device)
+    out = torch.randn(*batch_shape, 2, generator=generator, device=rand_device, dtype=real).to(device)
     out.mul_((nlos_w * math.sqrt(0.5)) * amp[..., None])
     out.add_(torch.view_as_real(los))
     return torch.view_as_complex(out)

@@ -13,6 +13,7 @@ from dataclasses import dataclass
 import torch
 
 from .constants import wavelength
+from .random import draw_device
 
 Tensor = torch.Tensor
 PLACEMENTS = ("chain", "random_disk")
@@ -149,7 +150,7 @@ def draw_user_positions(
         [B, K, 3] float64 on ``device`` (drawn on the generator's device).
     """
     draws = batch_size if cfg.user_positions == "per_sample" else 1
-    rand_device = generator.device if generator is not None else device
+    rand_device = draw_device(generator, device)
     u = torch.rand(draws, cfg.users, 2, generator=generator, device=rand_device, dtype=torch.float64)
     radius = cfg.user_spread_m * u[..., 0].sqrt()
     angle = 2 * math.pi * u[..., 1]

@@ -16,6 +16,7 @@ import torch
 from .constants import SPEED_OF_LIGHT
 from .fading import carrier_phase
 from .pathloss import element_gain, los_gain
+from .random import draw_device
 
 Tensor = torch.Tensor
 
@@ -69,7 +70,7 @@ def draw_scatterers(
         [..., S, 3] float64 on the generator's device, then moved to the centres' device.
     """
     shape = torch.broadcast_shapes(tx_centre.shape, rx_centre.shape)[:-1]
-    rand_device = generator.device if generator is not None else tx_centre.device
+    rand_device = draw_device(generator, tx_centre.device)
     u = torch.rand(*shape, num_scatterers, 2, generator=generator, device=rand_device, dtype=torch.float64)
     u = u.to(tx_centre.device)
     mid = 0.5 * (tx_centre + rx_centre)

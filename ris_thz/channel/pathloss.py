@@ -1,6 +1,6 @@
 """Large-scale gains: spreading loss, absorption loss, element gains and thermal noise (paper eqs. modelthz2-5).
 
-Every formula lives here once; the LoS links (:mod:`.links`) and the multi-ray model (:mod:`.multiray`) call
+Every formula lives here once; the LoS links (:mod:`.fading`, :mod:`.scenario`) and the multi-ray model (:mod:`.multiray`) call
 these functions. All take python floats or tensors (broadcasting) and return the same kind.
 """
 

@@ -12,6 +12,16 @@ def make_generator(seed: int, device: torch.device | str = "cpu") -> torch.Gener
     return gen
 
 
+def real_dtype(dtype: torch.dtype) -> torch.dtype:
+    """The real dtype of a complex dtype (complex64 -> float32, complex128 -> float64); reals map to themselves."""
+    return torch.empty((), dtype=dtype).real.dtype
+
+
+def draw_device(generator: torch.Generator | None, device=None) -> torch.device | None:
+    """Where random numbers are drawn: the generator's device (torch requires it), else ``device``."""
+    return generator.device if generator is not None else device
+
+
 def complex_normal(
     shape,
     generator: torch.Generator | None = None,
@@ -19,8 +29,6 @@ def complex_normal(
     dtype: torch.dtype = torch.complex64,
 ) -> torch.Tensor:
     """i.i.d. CN(0, 1) samples (real and imaginary parts N(0, 1/2)) of the given complex dtype."""
-    real_dtype = torch.empty((), dtype=dtype).real.dtype
-    if device is None and generator is not None:
-        device = generator.device
-    parts = torch.randn(*shape, 2, generator=generator, device=device, dtype=real_dtype)
+    device = draw_device(generator) if device is None else device
+    parts = torch.randn(*shape, 2, generator=generator, device=device, dtype=real_dtype(dtype))
     return torch.view_as_complex(parts * 0.5**0.5)

@@ -35,6 +35,7 @@ from .geometry import (
 from .iid import sample_iid_channels
 from .multiray import draw_scatterers, multiray_nlos
 from .pathloss import ELEMENT_MODELS, noise_power_w
+from .random import draw_device
 
 KINDS = ("geometric", "iid")
 SMALL_SCALE_MODELS = ("rician", "multiray")
@@ -105,7 +106,7 @@ def absorption_coefficient(cfg) -> float:
         temperature_k=a.temperature_k,
         relative_humidity=a.relative_humidity,
         pressure_hpa=a.pressure_hpa,
-        allow_extrapolation=bool(getattr(a, "allow_extrapolation", False)),
+        allow_extrapolation=bool(a.allow_extrapolation),
     )
 
 
@@ -129,7 +130,7 @@ def sample_channels(
     validate_scenario(cfg)
     _check("batch_size", int(batch_size) >= 1, "an integer >= 1", batch_size)
     if device is None:
-        device = generator.device if generator is not None else torch.device("cpu")
+        device = draw_device(generator, torch.device("cpu"))
     device = torch.device(device)
     dtype = DTYPES[cfg.dtype]
     if cfg.kind == "iid":
@@ -139,7 +140,7 @@ def sample_channels(
             users=cfg.users,
             ris_elements=[cfg.ris_elements] * int(cfg.num_hops),
             generator=generator,
-            device=generator.device if generator is not None else device,
+            device=draw_device(generator, device),
             dtype=dtype,
             noise_power=1.0,
         ).to(device)
@@ -195,7 +196,7 @@ def _sample_geometric(cfg, batch_size: int, generator, device, dtype) -> Channel
     if cfg.direct_blockage_db > 0:
         w = w * 10.0 ** (-cfg.direct_blockage_db / 20.0)
     if cfg.blockage_probability > 0:
-        rand_device = generator.device if generator is not None else device
+        rand_device = draw_device(generator, device)
         blocked = torch.rand(B, K, 1, generator=generator, device=rand_device) < cfg.blockage_probability
         w = w.masked_fill(blocked.to(device), 0)
     meta = {

@@ -111,11 +111,13 @@ def resolve_auto(cfg: EnvConfig, *, users: int, antennas: int, preset: dict | No
     ``preset`` (its ``env_overrides``), then the defaults (``full``; zf_wf for K <= M, else rzf)."""
     from dataclasses import replace
 
+    from ..beamforming.linear import closed_form_name
+
     preset = preset or {}
     mode = cfg.action_mode if cfg.action_mode != "auto" else preset.get("action_mode", "auto")
     precoder = cfg.phases_precoder if cfg.phases_precoder != "auto" else preset.get("phases_precoder", "auto")
     if mode == "auto":
         mode = "full"
     if precoder == "auto":
-        precoder = "zf_wf" if users <= antennas else "rzf"  # ZF + water-filling needs K <= M
+        precoder = closed_form_name(users, antennas)
     return replace(cfg, action_mode=mode, phases_precoder=precoder)

@@ -46,6 +46,7 @@ from torchrl.data import Bounded, Categorical, Composite, Unbounded
 from torchrl.envs import EnvBase
 
 from ..channel import Channels
+from ..channel.random import real_dtype
 from ..system import cascaded_channel, hop_factors, normalize_power, project_unit_modulus, throughput_bps, user_rates
 from .config import EnvConfig, resolve_auto
 from .layout import features_to_complex
@@ -161,7 +162,7 @@ class RISEnv(EnvBase):
         self.M, self.K, self.Ns, self.I = M, K, Ns, len(Ns)
         self.power, self.bandwidth_hz = float(source.power), float(bandwidth_hz)
         self.cdtype = channel_dtype
-        self.rdtype = torch.empty((), dtype=channel_dtype).real.dtype
+        self.rdtype = real_dtype(channel_dtype)
         self.adtype = getattr(torch, cfg.dtype)
         self.T = int(cfg.episode_steps)
         self.full = cfg.action_mode == "full"

@@ -33,7 +33,7 @@ RAW_KEYS = ("channels", "prev_action", "cascaded")
 def feature_keys(env) -> list[tuple[str, str]]:
     """Structured keys that enter the observation, in order (prev action first, then channel information)."""
     keys = [("prev_action", "F")] + [("prev_action", f"theta_{i + 1}") for i in range(env.I)]
-    if not getattr(env.cfg, "observe_prev_action", True):
+    if not env.cfg.observe_prev_action:
         keys = []
     if env.cfg.observation == "full":
         keys += [("channels", f"H_{i + 1}") for i in range(env.I)]

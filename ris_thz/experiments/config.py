@@ -4,8 +4,8 @@ A figure is a grid of *panels* x *curves*; each panel and each curve is a list o
 applied on top of the figure's settings (``users=32``, ``scenario=paper_aperture``, ``hop=1`` ...), so every
 point of a figure is literally "the figures config + these overrides" and can be reproduced on the command line
 of ``ris_thz.train`` / ``ris_thz.evaluate``. A curve's ``method`` is a classical scheme name from
-:mod:`ris_thz.beamforming` (solved by :func:`ris_thz.evaluate.run_schemes`) or ``drl`` (a DDPG run of
-:func:`ris_thz.train.run` with the figure's ``drl_overrides``).
+:mod:`ris_thz.beamforming` (solved by :func:`ris_thz.evaluation.run_schemes`) or ``drl`` (a training run of
+:func:`ris_thz.training.run` with the figure's ``drl_overrides``).
 
 ``FiguresConfig`` extends :class:`ris_thz.config.TrainConfig`, so every training key (``agent``, ``budget``,
 ``env`` ...) is valid here and the DRL runs are the figure config minus the figure-only keys.
@@ -55,8 +55,7 @@ class FigureConfig:
     # distance figures
     distances: list[float] = field(default_factory=list)  # classical schemes are solved at every one
     drl_distances: list[float] = field(default_factory=list)  # DRL runs here only (empty: at every distance)
-    num_channels: int = 32  # held-out channels per distance (the same set for every curve of a panel)
-    channel_seed: int = 1234  # seed of that set (training uses the top-level `seed`)
+    num_channels: int = 32  # held-out channels per distance, seed `seed + budget.eval_seed_offset` (same set for every curve)
     threshold_gbps: float = 1.0  # coverage threshold
     bootstrap: int = 1000  # resamples for the coverage CIs
     solver_options: dict[str, Any] = field(default_factory=dict)  # per scheme, as in ris_thz.evaluate

@@ -1,7 +1,7 @@
 """PNG figures drawn from a figure dir's CSV + ``figure.json`` only (never from in-memory results).
 
 * ``distance``: throughput [Gbps] vs distance [m], log y axis, mean over channels with its 95 % CI band
-  (:func:`ris_thz.evaluate.summarize`), the 1 Gbps coverage threshold, one subplot per panel.
+  (:func:`ris_thz.evaluation.summarize`), the 1 Gbps coverage threshold, one subplot per panel.
 * ``steps``: instant reward (thin) and running-average reward (thick) vs training step, mean over seeds with
   the min-max range over seeds as band.
 * ``cdf``: empirical CDF of the average reward, pooled over seeds, with the min-max envelope of the per-seed
@@ -16,7 +16,7 @@ from pathlib import Path
 import torch
 
 from ..channel.plot import save_figure
-from ..evaluate import summarize
+from ..evaluation import summarize
 from .runner import load_figure, setting, slug
 
 
@@ -30,7 +30,7 @@ def _plt():
 
 
 def distance_summary(rows: list[dict]) -> dict[str, dict[str, list[dict]]]:
-    """panel -> curve -> per-distance summaries (sorted by distance), via ris_thz.evaluate.summarize."""
+    """panel -> curve -> per-distance summaries (sorted by distance), via ris_thz.evaluation.summarize."""
     out: dict[str, dict[str, list[dict]]] = defaultdict(dict)
     by_panel: dict[str, list[dict]] = defaultdict(list)
     for r in rows:

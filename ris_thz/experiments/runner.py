@@ -3,8 +3,8 @@
 Three figure kinds, three CSVs (the plotting and report code read only these files and ``figure.json``):
 
 * ``distance`` -> ``results.csv``: one row per panel x curve x distance x channel (``throughput_gbps``...).
-  Classical curves: :func:`ris_thz.evaluate.run_schemes` on :func:`ris_thz.evaluate.held_out_channels`.
-  DRL curves: one ``mode=online`` run of :func:`ris_thz.train.run` per distance; it learns on exactly the same
+  Classical curves: :func:`ris_thz.evaluation.run_schemes` on :func:`ris_thz.evaluation.heldout_channels`.
+  DRL curves: one ``mode=online`` run of :func:`ris_thz.training.run` per distance; it learns on exactly the same
   seeded channel set (``seed + budget.eval_seed_offset``, ``budget.eval_channels = figure.num_channels``) and its
   per-channel result is the best feasible action found within the budget (``checkpoint.pt``'s tracker).
 * ``steps`` -> ``curves.csv``: the training reward curves (``metrics.csv`` of each run), one row per
@@ -28,8 +28,9 @@ from omegaconf import DictConfig, OmegaConf, open_dict
 from tqdm.auto import tqdm
 
 from ..channel import tx_power_w
-from ..config import CONF_DIR, TrainConfig
-from ..evaluate import held_out_channels, resolve_device, run_schemes, scenario_from_cfg, scheme_rows
+from ..channel.config import as_scenario_config
+from ..config import CONF_DIR, TrainConfig, agent_env_keys, resolve_device
+from ..evaluation import heldout_channels, heldout_seed, run_schemes, scheme_rows
 from ..rundir import atomic_path, write_json_atomic, write_text_atomic
 from .config import KINDS
 
@@ -113,11 +114,6 @@ def tasks(fig) -> list[tuple[int, Any, Any]]:
     return out
 
 
-def point_config(base_overrides: list[str], panel, curve) -> DictConfig:
-    """The figure config with the panel's and the curve's overrides (in that order) applied."""
-    return compose(list(base_overrides) + list(panel.overrides) + list(curve.overrides))
-
-
 def train_config(cfg: DictConfig, extra: dict[str, Any]) -> DictConfig:
     """The figure config as a :class:`TrainConfig` (figure-only keys dropped, interpolations kept) + ``extra``."""
     keys = [k for k in cfg.keys() if k in TRAIN_KEYS]
@@ -150,7 +146,7 @@ def run_drl(cfg: DictConfig, out_dir: Path, *, distance: float | None, seed: int
     Returns ``{"best_sum_rate": [n] per-channel best feasible sum rate, "metrics": metrics.csv rows}``.
     """
     from ..checkpoint import CHECKPOINT_NAME, load_checkpoint
-    from ..train import run as train_run
+    from ..training import run as train_run
 
     extra: dict[str, Any] = {"seed": seed, "budget.eval_channels": num_channels, "eval_schemes": []}
     if distance is not None:
@@ -161,10 +157,6 @@ def run_drl(cfg: DictConfig, out_dir: Path, *, distance: float | None, seed: int
     best = torch.as_tensor(state["best"]["sum_rate"], dtype=torch.float64).cpu()
     metrics = read_csv(out_dir / "metrics.csv") if (out_dir / "metrics.csv").exists() else []
     return {"best_sum_rate": best, "metrics": metrics}
-
-
-def drl_config(point_cfg_overrides: list[str], fig) -> DictConfig:
-    return compose(point_cfg_overrides + list(fig.drl_overrides))
 
 
 # ---- the three kinds --------------------------------------------------------------------------------
@@ -178,8 +170,8 @@ def run_distance(base: list[str], cfg: DictConfig, out: Path, bar) -> list[dict]
         overrides = list(base) + list(panel.overrides) + list(curve.overrides)
         pcfg = compose(overrides)
         save_point_config(out, panel, curve, pcfg)
-        scenario = scenario_from_cfg(pcfg.scenario)
-        channel_seed = int(pcfg.seed) + int(pcfg.budget.eval_seed_offset)  # the online DRL runs' channel set
+        scenario = as_scenario_config(pcfg.scenario)
+        channel_seed = heldout_seed(pcfg)  # the online DRL runs' channel set
         distances = drl_d if curve.method == "drl" else [float(d) for d in fig.distances]
         for d in distances:
             bar.set_postfix_str(f"{panel.label[:30]} | {curve.label[:28]} | d={d:g} m")
@@ -193,7 +185,7 @@ def run_distance(base: list[str], cfg: DictConfig, out: Path, bar) -> list[dict]
                 rate = res["best_sum_rate"]
                 new = scheme_rows("drl", rate, bandwidth_hz=sc.bandwidth_hz, solve_time_ms=ms, distance_m=d)
             else:
-                channels = held_out_channels(sc, int(fig.num_channels), channel_seed, device)
+                channels = heldout_channels(sc, int(fig.num_channels), channel_seed, device)
                 new = run_schemes(channels, [curve.method], power=tx_power_w(sc), bandwidth_hz=sc.bandwidth_hz,
                                   solver_options=options, seed=channel_seed, distance_m=d)
             for r in new:
@@ -246,7 +238,7 @@ def figure_meta(cfg: DictConfig, wall_s: float) -> dict:
     panels = []
     for panel in cfg.figure.panels:
         pc = compose(list(cfg_overrides(cfg)) + list(panel.overrides))
-        sc = scenario_from_cfg(pc.scenario)
+        sc = as_scenario_config(pc.scenario)
         panels.append({"label": panel.label, "scenario": {
             "name": sc.name, "element_model": sc.element_model, "direct_blockage_db": sc.direct_blockage_db,
             "blockage_probability": sc.blockage_probability, "noise_figure_db": sc.noise_figure_db,
@@ -257,8 +249,8 @@ def figure_meta(cfg: DictConfig, wall_s: float) -> dict:
             "knobs": {k: OmegaConf.select(cfg, k) for k in ("hop", "users", "antennas", "ris_elements",
                                                                "tx_power_w", "rician_k", "lr", "seed")},
             "network": OmegaConf.to_container(cfg.network, resolve=True),
-            "env": {**_agent_env(cfg), "init": cfg.env.init},
-            "agent": {"name": cfg.agent.name, "gamma": cfg.agent.gamma, "batch_size": cfg.agent.batch_size},
+            "env": {**agent_env_keys(cfg), "init": cfg.env.init},
+            "agent": {k: cfg.agent[k] for k in ("name", "algorithm", "gamma", "batch_size") if k in cfg.agent},
             "mode": cfg.mode, "wall_s": wall_s, "csv": CSV_NAMES[cfg.figure.kind]}
 
 
@@ -305,7 +297,7 @@ def plot_scenarios(base: list[str], cfg: DictConfig, out: Path) -> None:
     for panel in cfg.figure.panels:
         curve = max(panel.curves, key=lambda c: sum(o.startswith("hop=") and o != "hop=0" for o in c.overrides))
         pc = compose(list(base) + list(panel.overrides) + list(curve.overrides))
-        sc = scenario_from_cfg(pc.scenario)
+        sc = as_scenario_config(pc.scenario)
         plot_scenario(sc, out / f"scenario_{slug(panel.label)}.png", seed=0,
                       title=f"{cfg.figure.name}: {panel.label} (I={sc.num_hops}, d={sc.distance_m:g} m)")
 
@@ -321,12 +313,3 @@ def load_figure(fig_dir: Path) -> tuple[dict, list[dict]]:
     rows = [r for f in files for r in read_csv(f)]
     return meta, rows
 
-
-def _agent_env(cfg) -> dict:
-    """The action parameterisation DRL curves use (explicit env keys, else the agent preset, else auto)."""
-    from ..envs.config import EnvConfig, resolve_auto
-    from ..train import AGENT_ENV_KEYS
-
-    env = resolve_auto(EnvConfig(**{k: cfg.env[k] for k in AGENT_ENV_KEYS}), users=int(cfg.users),
-                       antennas=int(cfg.antennas), preset=dict(cfg.agent.env_overrides or {}))
-    return {k: getattr(env, k) for k in AGENT_ENV_KEYS}

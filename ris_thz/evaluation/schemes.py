@@ -1,0 +1,130 @@
+"""Classical schemes on a channel set: per-channel rows (``results.csv``) and per-scheme summaries."""
+
+from __future__ import annotations
+
+import csv
+import math
+import time
+from collections import defaultdict
+from collections.abc import Sequence
+from pathlib import Path
+
+import torch
+
+from ..channel import Channels, make_generator
+from ..rundir import atomic_path
+from ..system import throughput_bps
+
+RESULT_FIELDS = ["distance_m", "scheme", "channel", "sum_rate", "throughput_gbps", "solve_time_ms"]
+
+
+def ci95(values: Sequence[float]) -> float:
+    """Half-width of the normal-approximation 95 % confidence interval of the mean."""
+    n = len(values)
+    if n < 2:
+        return 0.0
+    mean = sum(values) / n
+    var = sum((v - mean) ** 2 for v in values) / (n - 1)
+    return 1.96 * math.sqrt(var / n)
+
+
+def run_schemes(
+    channels: Channels,
+    schemes: Sequence[str],
+    *,
+    power: float,
+    bandwidth_hz: float = 12e9,
+    solver_options: dict[str, dict] | None = None,
+    seed: int = 0,
+    distance_m: float | None = None,
+    batch_size: int | None = None,
+    skipped: dict[str, str] | None = None,
+) -> list[dict]:
+    """Solve every scheme on ``channels`` and return one row per scheme x channel.
+
+    ``skipped``: when given, a scheme that cannot run on these channels (a ValueError, e.g. ZF with K > M) is
+    recorded there with its reason and the others go on; otherwise the error propagates.
+    """
+    from ..beamforming import solve
+
+    solver_options = solver_options or {}
+    rows: list[dict] = []
+    B = channels.batch_size
+    chunk = batch_size or B
+    for scheme in schemes:
+        options = dict(solver_options.get(scheme, {}))
+        rates, elapsed = [], 0.0
+        try:
+            for start in range(0, B, chunk):
+                part = channels[start : start + chunk]
+                generator = make_generator(seed + start, part.device)
+                t0 = time.perf_counter()
+                result = solve(scheme, part, power=power, generator=generator, **options)
+                if part.device.type == "cuda":
+                    torch.cuda.synchronize(part.device)
+                elapsed += time.perf_counter() - t0
+                rates.append(result.sum_rate.detach().double().cpu())
+        except ValueError as err:
+            if skipped is None:
+                raise
+            skipped[scheme] = str(err)
+            continue
+        rows += scheme_rows(scheme, torch.cat(rates), bandwidth_hz=bandwidth_hz, solve_time_ms=1e3 * elapsed / B,
+                            distance_m=distance_m)
+    return rows
+
+
+def scheme_rows(scheme: str, rate: torch.Tensor, *, bandwidth_hz: float, solve_time_ms: float,
+                distance_m: float | None = None) -> list[dict]:
+    """One results.csv row per channel from a [B] sum-rate tensor (throughput = bandwidth x sum rate)."""
+    rate = rate.detach().double().cpu()
+    gbps = (throughput_bps(rate, bandwidth_hz) / 1e9).tolist()
+    return [{"distance_m": distance_m, "scheme": scheme, "channel": b, "sum_rate": r, "throughput_gbps": t,
+             "solve_time_ms": solve_time_ms} for b, (r, t) in enumerate(zip(rate.tolist(), gbps))]
+
+
+def summarize(rows: Sequence[dict]) -> list[dict]:
+    """Per (distance, scheme): n, mean / std / 95 % CI of sum rate and throughput, mean solve time."""
+    groups: dict[tuple, list[dict]] = defaultdict(list)
+    for row in rows:
+        groups[(row["distance_m"], row["scheme"])].append(row)
+    out = []
+    for (distance, scheme), group in groups.items():
+        rates = [r["sum_rate"] for r in group]
+        thr = [r["throughput_gbps"] for r in group]
+        n = len(rates)
+        mean = sum(rates) / n
+        std = math.sqrt(sum((v - mean) ** 2 for v in rates) / max(n - 1, 1))
+        out.append(
+            {
+                "distance_m": distance,
+                "scheme": scheme,
+                "n": n,
+                "mean_sum_rate": mean,
+                "std_sum_rate": std,
+                "ci95_sum_rate": ci95(rates),
+                "mean_throughput_gbps": sum(thr) / n,
+                "ci95_throughput_gbps": ci95(thr),
+                "mean_solve_time_ms": sum(r["solve_time_ms"] for r in group) / n,
+            }
+        )
+    return out
+
+
+def format_table(summary: Sequence[dict]) -> str:
+    head = f"{'d [m]':>7} {'scheme':<16} {'sum rate [bit/s/Hz]':>22} {'throughput [Gbps]':>20} {'ms/channel':>11}"
+    lines = [head, "-" * len(head)]
+    for s in summary:
+        d = "-" if s["distance_m"] is None else f"{s['distance_m']:.1f}"
+        lines.append(
+            f"{d:>7} {s['scheme']:<16} {s['mean_sum_rate']:>13.3f} ± {s['ci95_sum_rate']:<6.3f}"
+            f" {s['mean_throughput_gbps']:>12.3f} ± {s['ci95_throughput_gbps']:<6.3f} {s['mean_solve_time_ms']:>10.2f}"
+        )
+    return "\n".join(lines)
+
+
+def write_results_csv(path: str | Path, rows: Sequence[dict]) -> None:
+    with atomic_path(path) as tmp, open(tmp, "w", newline="") as fh:
+        writer = csv.DictWriter(fh, fieldnames=RESULT_FIELDS)
+        writer.writeheader()
+        writer.writerows(rows)

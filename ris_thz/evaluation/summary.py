@@ -1,0 +1,95 @@
+"""A learner's result beside the classical schemes and random search on the same held-out channels.
+
+:func:`policy_summary` builds ``summary.json``'s body; :func:`format_summary` the one-screen report. Keys kept
+stable for scripts: ``schemes.<name>.mean_sum_rate``, ``ratio_to``, ``ratio_to_best_classical``,
+``policy_single_action.mean_sum_rate``.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+import torch
+
+from ..channel import Channels, make_generator
+from .schemes import run_schemes, scheme_rows, summarize
+
+
+def random_search(channels: Channels, tries: int, *, power: float, seed: int) -> tuple[torch.Tensor, float]:
+    """(best sum rate [B] over ``tries`` random phase draws, ms per channel): ``solve("random", tries=T)``."""
+    from ..beamforming import solve
+
+    t0 = time.perf_counter()
+    rate = solve("random", channels, power=power, generator=make_generator(seed, channels.device),
+                 tries=int(tries)).sum_rate.double().cpu()
+    return rate, 1e3 * (time.perf_counter() - t0) / channels.batch_size
+
+
+def policy_summary(*, label: str, mode: str, channels: Channels, seed: int, power: float, bandwidth_hz: float,
+                   schemes: Sequence[str], policy_rate: torch.Tensor, policy_ms: float, single_rate: torch.Tensor,
+                   tries: int, refine_steps: int) -> dict[str, Any]:
+    """The learner's result ``policy_rate`` [B] (best-of-T or single action, as its mode defines) and its
+    ``single_rate`` [B] (one deterministic action) beside ``schemes`` and random search with ``tries`` draws
+    (the same number of evaluated actions) on ``channels`` (seed ``seed``)."""
+    skipped: dict[str, str] = {}
+    rows = run_schemes(channels, list(schemes), power=power, bandwidth_hz=bandwidth_hz, seed=seed, skipped=skipped)
+    if channels.num_hops > 0 and tries > 0:
+        rs, ms_rs = random_search(channels, tries, power=power, seed=seed + 1)
+        rows += scheme_rows(f"random_search_{tries}", rs, bandwidth_hz=bandwidth_hz, solve_time_ms=ms_rs)
+    rows += scheme_rows(label, policy_rate, bandwidth_hz=bandwidth_hz, solve_time_ms=policy_ms)
+    table = {s["scheme"]: {k: v for k, v in s.items() if k not in ("scheme", "distance_m")} for s in summarize(rows)}
+    classical = {k: v for k, v in table.items() if k != label and not k.startswith("random_search")}
+    summary: dict[str, Any] = {"mode": mode, "label": label, "eval_channels": channels.batch_size, "eval_seed": seed,
+                               "eval_refine_steps": int(refine_steps), "schemes": table, "skipped_schemes": skipped}
+    learned = table[label]["mean_sum_rate"]
+    if classical:
+        best_name = max(classical, key=lambda k: classical[k]["mean_sum_rate"])
+        summary["best_classical"] = best_name
+        summary["ratio_to_best_classical"] = learned / classical[best_name]["mean_sum_rate"]
+        summary["ratio_to"] = ratios(learned, classical)
+    searched = [k for k in table if k.startswith("random_search")]
+    if searched:
+        summary["ratio_to_random_search"] = learned / table[searched[0]]["mean_sum_rate"]
+    # The learned mapping itself: one deterministic action (no noise, no best-of-T), next to one uniform random
+    # phase draw with the same closed-form precoder.
+    entry: dict[str, Any] = {"mean_sum_rate": float(single_rate.double().mean())}
+    if channels.num_hops > 0:
+        rs1, _ = random_search(channels, 1, power=power, seed=seed + 2)
+        entry["random_phases_mean_sum_rate"] = float(rs1.double().mean())
+    if classical:
+        entry["ratio_to"] = ratios(entry["mean_sum_rate"], classical)
+    summary["policy_single_action"] = entry
+    return summary
+
+
+def ratios(value: float, schemes: dict[str, dict]) -> dict[str, float]:
+    """``value`` / mean sum rate of every scheme with a positive mean."""
+    return {k: value / v["mean_sum_rate"] for k, v in schemes.items() if v["mean_sum_rate"] > 0}
+
+
+def format_summary(summary: dict, out: Path) -> str:
+    """The one-screen report printed at the end of a training run."""
+    label = summary["label"]
+    lines = [f"\n{'scheme':<16} {'sum rate [bit/s/Hz]':>22} {'throughput [Gbps]':>18}", "-" * 58]
+    for name, s in summary["schemes"].items():
+        mark = " <-" if name == label else ""
+        lines.append(f"{name:<16} {s['mean_sum_rate']:>13.3f} ± {s['ci95_sum_rate']:<6.3f} "
+                     f"{s['mean_throughput_gbps']:>18.3f}{mark}")
+    single = summary.get("policy_single_action")
+    if single:
+        extra = (f" (one random phase draw: {single['random_phases_mean_sum_rate']:.3f})"
+                 if "random_phases_mean_sum_rate" in single else "")
+        lines.append(f"{'policy, 1 action':<16} {single['mean_sum_rate']:>13.3f}   deterministic, no search{extra}")
+    if "ratio_to_best_classical" in summary:
+        lines.append(f"\n{label} / {summary['best_classical']} (best classical) = {summary['ratio_to_best_classical']:.3f}")
+    t = summary.get("train", {})
+    if t.get("env_steps_per_s"):
+        lines.append(f"trained {t['env_steps']} env steps ({t['frames']} frames, {t['updates']} updates); "
+                     f"{t['frames_per_s']:.0f} frames/s, {t['updates_per_s']:.1f} updates/s this session")
+    for name, why in summary.get("skipped_schemes", {}).items():
+        lines.append(f"skipped {name}: {why}")
+    lines.append(f"run dir: {out}")
+    return "\n".join(lines)

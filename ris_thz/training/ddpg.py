@@ -1,0 +1,158 @@
+"""DDPG (paper Algorithm 1) in the form of torchrl's ``sota-implementations/ddpg``: builders, then one loop.
+
+One env step advances all B batched envs (B frames); after ``budget.init_random_frames`` frames every step
+is followed by ``agent.updates_per_batch`` gradient updates on minibatches from the replay buffer.
+"""
+
+from __future__ import annotations
+
+import time
+
+import torch
+from omegaconf import OmegaConf
+from torchrl.collectors import Collector
+from torchrl.data import LazyTensorStorage, TensorDictReplayBuffer
+
+from ..agents.config import DDPGConfig
+from ..agents.ddpg import make_agent
+from ..agents.networks import fit_whitening
+from ..system import throughput_bps
+from .registry import AgentSpec, register_agent
+from .state import TrainContext
+
+REPLAY_KEYS = ("observation", "action", ("next", "observation"), ("next", "reward"), ("next", "done"),
+               ("next", "terminated"))
+
+
+# ---- builders --------------------------------------------------------------------------------------------
+def build_ddpg(env, cfg, device: torch.device):
+    """Actor, critic, DDPGLoss, target updater, exploration and optimisers for ``env``'s sizes."""
+    obs_dim = int(env.observation_spec["observation"].shape[-1])
+    action_dim = int(env.action_spec.shape[-1])
+    return make_agent(obs_dim, action_dim, OmegaConf.to_object(cfg.agent), OmegaConf.to_object(cfg.network),
+                      num_envs=int(env.batch_size[0]), device=device)
+
+
+def make_replay_buffer(cfg, device: torch.device) -> TensorDictReplayBuffer:
+    return TensorDictReplayBuffer(storage=LazyTensorStorage(int(cfg.agent.buffer_size), device=device),
+                                  batch_size=int(cfg.agent.batch_size))
+
+
+def make_collector(env, policy, *, steps: int, init_random_frames: int, device) -> Collector:
+    B = int(env.batch_size[0])
+    return Collector(env, policy, frames_per_batch=B, total_frames=steps * B, init_random_frames=init_random_frames,
+                     device=device, auto_register_policy_transforms=False)
+
+
+# ---- the loop --------------------------------------------------------------------------------------------
+def train_ddpg(ctx: TrainContext) -> dict:
+    """Collect one batched step, store it, update; episodes, logging, checkpoints and the time cap."""
+    cfg, env, agent, state = ctx.cfg, ctx.env, ctx.learner, ctx.state
+    budget, B, T = cfg.budget, int(env.batch_size[0]), int(cfg.budget.episode_steps)
+    total, remaining = ctx.total_steps, ctx.total_steps - state.step
+    stats = {"train_steps": 0, "train_updates": 0, "seconds": 0.0}
+    if remaining <= 0:
+        return stats
+    t_start = time.perf_counter()
+    replay = make_replay_buffer(cfg, ctx.device)
+    random_frames = 0 if ctx.resumed else int(budget.init_random_frames)
+    agent.train(False)  # acting mode before the collector's first policy call (batch norm, B = 1)
+    collector = make_collector(env, agent.policy, steps=remaining, init_random_frames=random_frames,
+                               device=ctx.device)
+    bar = progress_bar(ctx.progress, total, state.step, ctx.label)
+    last = {"loss_actor": float("nan"), "loss_value": float("nan")}
+    episode_sum, episode_steps = 0.0, 0
+    try:
+        for data in collector:
+            data = data.reshape(-1)
+            nxt = data.get("next")
+            state.step += 1
+            state.frames += B
+            stats["train_steps"] += 1
+            reward = float(nxt.get("reward").mean())
+            state.reward_sum += reward
+            episode_sum += reward
+            episode_steps += 1
+            state.best.update(nxt)
+            agent.exploration.step(1)
+            if not state.whitened:
+                fit_whitening(agent.actor, agent.critic, data.get("observation"))
+                state.whitened = True
+            replay.extend(data.select(*REPLAY_KEYS).detach())
+            if state.frames >= random_frames and len(replay) >= int(cfg.agent.batch_size):
+                agent.train(True)
+                for _ in range(int(cfg.agent.updates_per_batch)):
+                    last = agent.update(replay.sample())
+                    stats["train_updates"] += 1
+                agent.train(False)
+            episode_end = state.step % T == 0
+            if episode_end:
+                state.episode += 1
+                agent.schedule.after_episode()
+            if state.step % int(cfg.logger.log_interval) == 0 or state.step == total:
+                elapsed = time.perf_counter() - t_start
+                ctx.logger.log(metrics_row(ctx, reward, episode_sum / max(episode_steps, 1), last, elapsed, stats,
+                                           sigma=exploration_sigma(agent.exploration)))
+            if episode_end:
+                episode_sum, episode_steps = 0.0, 0
+            if state.step % int(budget.checkpoint_interval) == 0:
+                ctx.save()
+            if bar is not None:
+                bar.update(1)
+                if state.step % 10 == 0:
+                    bar.set_postfix(avg_reward=f"{state.reward_sum / state.step:.3f}",
+                                    best=f"{float(state.best.sum_rate.mean()):.3f}")
+            if budget.max_seconds and time.perf_counter() - t_start > float(budget.max_seconds):
+                break
+    finally:
+        collector.shutdown()
+        if bar is not None:
+            bar.close()
+    stats["seconds"] = time.perf_counter() - t_start
+    return stats
+
+
+METRIC_FIELDS = [
+    "step", "episode", "frames", "updates", "reward", "average_reward", "episode_average_reward",
+    "throughput_gbps", "best_reward", "loss_actor", "loss_value", "lr_actor", "lr_critic", "sigma",
+    "elapsed_s", "env_steps_per_s", "frames_per_s", "updates_per_s",
+]
+
+
+def metrics_row(ctx: TrainContext, reward: float, episode_average: float, losses: dict, elapsed: float,
+                stats: dict, *, sigma: float = float("nan")) -> dict:
+    """One ``metrics.csv`` row (:data:`METRIC_FIELDS`) at the current step."""
+    state, B = ctx.state, int(ctx.env.batch_size[0])
+    lrs = list(ctx.learner.lrs()) + [float("nan")] * 2
+    return {
+        "step": state.step, "episode": state.episode, "frames": state.frames, "updates": ctx.learner.num_updates,
+        "reward": reward, "average_reward": state.reward_sum / state.step, "episode_average_reward": episode_average,
+        "throughput_gbps": throughput_bps(reward, float(ctx.cfg.scenario.bandwidth_hz)) / 1e9,
+        "best_reward": float(state.best.sum_rate.mean()),
+        "loss_actor": float(losses.get("loss_actor", float("nan"))),
+        "loss_value": float(losses.get("loss_value", float("nan"))),
+        "lr_actor": lrs[0], "lr_critic": lrs[1], "sigma": sigma,
+        "elapsed_s": elapsed, "env_steps_per_s": stats["train_steps"] / elapsed,
+        "frames_per_s": stats["train_steps"] * B / elapsed, "updates_per_s": stats["train_updates"] / elapsed,
+    }
+
+
+def exploration_sigma(module) -> float:
+    for name in ("sigma", "eps"):
+        if hasattr(module, name):
+            return float(getattr(module, name))
+    return float("nan")
+
+
+def progress_bar(enabled: bool, total: int, initial: int, label: str):
+    if not enabled:
+        return None
+    try:
+        from tqdm.auto import tqdm
+    except ImportError:
+        return None
+    return tqdm(total=total, initial=initial, desc=label, unit="step", dynamic_ncols=True, mininterval=0.5)
+
+
+register_agent(AgentSpec("ddpg", DDPGConfig, build=build_ddpg, train=train_ddpg,
+                         description="DDPG (paper Algorithm 1): actor-critic, replay buffer, TorchRL collector"))

@@ -1,0 +1,130 @@
+"""One training run, whatever the agent: config -> env -> learner -> registered trainer -> checkpoint ->
+held-out evaluation -> ``summary.json``.
+
+Modes (the result is always labelled ``<algorithm>_<mode>``, never mixed):
+  * ``heldout``: train on fresh channels, then run the trained policy on a held-out seeded channel set (seed
+    ``seed + budget.eval_seed_offset``) for ``budget.eval_refine_steps`` steps per channel from the initial
+    action and keep the best feasible action (paper IV.C);
+  * ``online``: the env serves the evaluation channel set itself (env b <-> channel b); the result is the best
+    feasible action reached per channel within the training budget (exploration included).
+Both are compared against ``eval_schemes`` and random search with as many tries on the very same channels.
+"""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+from typing import Any
+
+import torch
+from omegaconf import DictConfig, OmegaConf, open_dict
+
+from ..channel import tx_power_w
+from ..channel.config import as_scenario_config
+from ..checkpoint import CHECKPOINT_NAME, load_checkpoint, save_checkpoint
+from ..config import effective_config, resolve_device, structured_config
+from ..envs import make_env
+from ..evaluation import heldout_set
+from ..evaluation.summary import format_summary, policy_summary
+from ..logger import MetricsLogger
+from ..rundir import prepare_run_dir, write_json_atomic
+from .ddpg import METRIC_FIELDS
+from .policy import evaluate_policy
+from .registry import get_agent
+from .state import RunState, TrainContext
+
+
+def resolve_run(cfg: DictConfig, out_dir: str | Path) -> tuple[DictConfig, Path, dict | None]:
+    """(effective config, run dir, checkpoint state or None): a resumed run continues with the config it
+    started with, in its own dir."""
+    if not cfg.get("resume"):
+        return effective_config(cfg), Path(out_dir), None
+    state = load_checkpoint(cfg.resume)
+    saved = structured_config(state["config"])
+    with open_dict(saved):
+        saved.resume = cfg.resume
+    run_dir = Path(cfg.resume) if Path(cfg.resume).is_dir() else Path(cfg.resume).parent
+    return saved, run_dir, state
+
+
+def checkpoint(path: Path, cfg: DictConfig, env, learner, state: RunState) -> None:
+    """The checkpoint schema: config, sizes, learner, learning rates, run state, RNG, observation stats."""
+    save_checkpoint(path, {
+        "config": OmegaConf.to_container(cfg, resolve=True),
+        "obs_dim": int(env.observation_spec["observation"].shape[-1]), "action_dim": int(env.action_spec.shape[-1]),
+        "agent": learner.state_dict(), "lrs": learner.lrs(), **state.state_dict(),
+        "torch_rng": torch.get_rng_state(), "norm_stats": getattr(env, "norm_stats", None),
+    })
+
+
+def run(cfg: DictConfig, out_dir: str | Path, *, progress: bool = True) -> dict[str, Any]:
+    """Train, checkpoint, evaluate; returns the summary dict (also written to ``summary.json``)."""
+    cfg, out_dir, resume_state = resolve_run(cfg, out_dir)
+    device = resolve_device(cfg.device)
+    if int(cfg.budget.num_threads) > 0:
+        torch.set_num_threads(int(cfg.budget.num_threads))
+    torch.manual_seed(int(cfg.seed))
+    out = prepare_run_dir(out_dir, cfg)
+    spec = get_agent(cfg.agent.algorithm)
+    label = f"{spec.name}_{cfg.mode}"
+
+    eval_set, eval_seed = heldout_set(cfg, device)
+    env = make_env(cfg, batch_size=int(cfg.num_envs), device=device,
+                   channels=eval_set if cfg.mode == "online" else None)
+    env.set_seed(int(cfg.seed))
+    learner = spec.build(env, cfg, device)
+    state = RunState.start(int(env.batch_size[0]), device)
+    if resume_state is not None:
+        learner.load_state_dict(resume_state["agent"])
+        learner.set_lrs(resume_state["lrs"])
+        state.load_state_dict(resume_state)
+        torch.set_rng_state(resume_state["torch_rng"])
+
+    logger = MetricsLogger(out, METRIC_FIELDS, backend=cfg.logger.backend, project=cfg.logger.project,
+                           mode=cfg.logger.mode, run_name=out.name, config=OmegaConf.to_container(cfg, resolve=True),
+                           resume_step=state.step if resume_state is not None else None)
+    try:
+        ctx = TrainContext(cfg, env, learner, state, logger, save=lambda: checkpoint(out / CHECKPOINT_NAME, cfg, env,
+                                                                                     learner, state),
+                           device=device, label=label, resumed=resume_state is not None, progress=progress)
+        stats = spec.train(ctx)
+        ctx.save()
+        summary = evaluate_run(cfg, out, label, eval_set, eval_seed, state, device)
+        summary["train"] = train_summary(stats, state, learner, int(env.batch_size[0]))
+        write_json_atomic(out / "summary.json", summary)
+        logger.log_summary({f"{label}_mean_sum_rate": summary["schemes"][label]["mean_sum_rate"],
+                            "ratio_to_best_classical": summary.get("ratio_to_best_classical") or float("nan")})
+    finally:
+        logger.close()
+    if progress:
+        print(format_summary(summary, out))
+    return summary
+
+
+def evaluate_run(cfg: DictConfig, out: Path, label: str, eval_set, eval_seed: int, state: RunState, device) -> dict:
+    """The run's result on its held-out set (online: the best action reached in training; heldout: the
+    checkpointed policy's best of ``budget.eval_refine_steps`` steps) and its single action, beside the
+    classical schemes and random search with as many tries."""
+    scenario = as_scenario_config(cfg.scenario)
+    steps = int(cfg.budget.eval_refine_steps)
+    t0 = time.perf_counter()
+    if cfg.mode == "online":
+        rate, tries = state.best.sum_rate.cpu(), state.step
+    else:
+        rate, tries = evaluate_policy(out, eval_set, refine_steps=steps, device=device)[0], steps
+    ms = 1e3 * (time.perf_counter() - t0) / eval_set.batch_size
+    single = evaluate_policy(out, eval_set, refine_steps=1, device=device, noise_sigma=0.0)[0]
+    return policy_summary(label=label, mode=cfg.mode, channels=eval_set, seed=eval_seed, power=tx_power_w(scenario),
+                          bandwidth_hz=float(scenario.bandwidth_hz), schemes=list(cfg.eval_schemes or []),
+                          policy_rate=rate, policy_ms=ms, single_rate=single, tries=int(tries), refine_steps=steps)
+
+
+def train_summary(stats: dict, state: RunState, learner, num_envs: int) -> dict:
+    seconds = stats.get("seconds", 0.0)
+    per_s = (lambda n: n / seconds if seconds > 0 else None)
+    return {
+        "env_steps": state.step, "frames": state.frames, "episodes": state.episode, "updates": learner.num_updates,
+        "seconds_this_session": seconds, "env_steps_per_s": per_s(stats.get("train_steps", 0)),
+        "frames_per_s": per_s(stats.get("train_steps", 0) * num_envs),
+        "updates_per_s": per_s(stats.get("train_updates", 0)), "average_reward": state.average_reward,
+    }

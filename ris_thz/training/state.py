@@ -1,0 +1,67 @@
+"""What a training loop carries and what a checkpoint stores of it."""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Any
+
+import torch
+
+from ..evaluation.policy import BestTracker
+
+
+@dataclass
+class RunState:
+    """Counters and the best actions of a run; ``state_dict()`` is what resume needs besides the learner.
+
+    ``reward_sum`` accumulates the mean reward of every env step (the paper's running average, eq.
+    Prob:Stepsize1, is ``reward_sum / step``); ``best`` the best feasible action reached per env."""
+
+    best: BestTracker
+    step: int = 0
+    episode: int = 0
+    frames: int = 0
+    reward_sum: float = 0.0
+    whitened: bool = False  # input whitening fitted (on the first collected batch)
+
+    @classmethod
+    def start(cls, num_envs: int, device) -> "RunState":
+        return cls(BestTracker.empty(num_envs, device))
+
+    def state_dict(self) -> dict:
+        return {"counters": {"step": self.step, "episode": self.episode, "frames": self.frames,
+                             "reward_sum": self.reward_sum},
+                "best": self.best.state_dict()}
+
+    def load_state_dict(self, state: dict) -> None:
+        c = state["counters"]
+        self.step, self.episode, self.frames = int(c["step"]), int(c["episode"]), int(c["frames"])
+        self.reward_sum = float(c["reward_sum"])
+        self.best = BestTracker.from_state(state["best"])
+        self.whitened = True
+
+    @property
+    def average_reward(self) -> float | None:
+        return self.reward_sum / self.step if self.step else None
+
+
+@dataclass
+class TrainContext:
+    """Everything a registered trainer receives (see :mod:`ris_thz.training.registry`)."""
+
+    cfg: Any  # the effective TrainConfig (DictConfig)
+    env: Any  # the TransformedEnv (heldout: fresh channels; online: the evaluation set)
+    learner: Any
+    state: RunState
+    logger: Any  # ris_thz.logger.MetricsLogger
+    save: Callable[[], None]  # write checkpoint.pt now (atomic)
+    device: torch.device
+    label: str
+    resumed: bool = False
+    progress: bool = True
+    extra: dict = field(default_factory=dict)
+
+    @property
+    def total_steps(self) -> int:
+        return int(self.cfg.budget.episodes) * int(self.cfg.budget.episode_steps)
