@@ -1,0 +1,119 @@
+"""The dependency direction of the package, kept by a test (AST over ris_thz/, no imports executed):
+
+    channel -> system -> beamforming | envs -> agents -> config -> evaluation -> training -> experiments -> apps
+
+(``config`` holds the schemas of every group and the effective-config rules, so it sits above the layers whose
+dataclasses it collects.)
+
+A module may import its own layer and lower layers only; no app imports another app; the utilities
+(rundir, checkpoint, logger) import no other ris_thz module; there are no import cycles between modules."""
+
+from __future__ import annotations
+
+import ast
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parent.parent / "ris_thz"
+UTILITIES = {"ris_thz", "ris_thz.rundir", "ris_thz.checkpoint", "ris_thz.logger"}
+APPS = {"ris_thz.train", "ris_thz.evaluate", "ris_thz.figures"}  # python -m ris_thz.<app>
+# Level of each top-level name; beamforming | envs are peers drawn side by side, envs may call the solvers.
+# (channel.plot has a __main__ too, but it is the channel layer's drawing tool, used by the figures.)
+LEVELS = {"channel": 0, "system": 1, "beamforming": 2, "envs": 2.5, "agents": 3, "config": 4, "evaluation": 5,
+          "training": 6, "experiments": 7}
+
+
+def module_name(path: Path) -> str:
+    parts = path.relative_to(ROOT.parent).with_suffix("").parts
+    return ".".join(parts[:-1] if parts[-1] == "__init__" else parts)
+
+
+def level(module: str) -> float:
+    if module in APPS:
+        return 100
+    if module in UTILITIES:
+        return -1
+    return LEVELS[module.split(".")[1]]
+
+
+def imports(path: Path, source: str | None = None) -> set[str]:
+    """ris_thz modules imported by ``path`` (absolute and relative, top level and inside functions);
+    ``source`` replaces the file's text (for the checker's own test)."""
+    me = module_name(path)
+    package = me if path.name == "__init__.py" else me.rsplit(".", 1)[0]
+    out = set()
+    for node in ast.walk(ast.parse(path.read_text() if source is None else source)):
+        if isinstance(node, ast.Import):
+            out |= {a.name for a in node.names if a.name.startswith("ris_thz")}
+        elif isinstance(node, ast.ImportFrom):
+            if node.level:
+                base = package.split(".")
+                base = base[: len(base) - node.level + 1]
+                target = ".".join(base + ([node.module] if node.module else []))
+            else:
+                target = node.module or ""
+            if target.startswith("ris_thz"):
+                # "from . import x" / "from .pkg import mod": the imported name may be a submodule
+                for alias in node.names:
+                    sub = f"{target}.{alias.name}"
+                    out.add(sub if (ROOT.parent / Path(*sub.split("."))).with_suffix(".py").exists()
+                            or (ROOT.parent / Path(*sub.split(".")) / "__init__.py").exists() else target)
+    out.discard(me)
+    return out
+
+
+MODULES = {module_name(p): p for p in sorted(ROOT.rglob("*.py"))}
+GRAPH = {m: {i for i in imports(p) if i in MODULES} for m, p in MODULES.items()}
+
+
+def test_layers_cover_every_module():
+    for m in MODULES:
+        level(m)  # KeyError for a module outside the declared layers
+
+
+@pytest.mark.parametrize("module", sorted(MODULES))
+def test_no_import_goes_up(module):
+    me = level(module)
+    if module in UTILITIES:  # utilities import nothing of ris_thz but each other
+        bad = sorted(i for i in GRAPH[module] if i not in UTILITIES)
+    else:
+        bad = sorted(i for i in GRAPH[module] if level(i) > me)
+    assert not bad, f"{module} (level {me}) imports higher layers: {bad}"
+
+
+def test_no_app_imports_another_app():
+    for app in APPS:
+        assert not (GRAPH[app] & (APPS - {app})), f"{app} imports {sorted(GRAPH[app] & APPS)}"
+
+
+def test_no_import_cycles():
+    seen, stack = set(), []
+
+    def visit(m):
+        if m in stack:
+            cycle = stack[stack.index(m):] + [m]
+            raise AssertionError("import cycle: " + " -> ".join(cycle))
+        if m in seen:
+            return
+        stack.append(m)
+        for n in GRAPH[m]:
+            if not m.startswith(n + "."):  # a submodule importing its own package is how packages work
+                visit(n)
+        stack.pop()
+        seen.add(m)
+
+    for m in sorted(MODULES):
+        visit(m)
+
+
+def test_the_checker_sees_a_violation():
+    """Relative imports resolve to modules, and an upward import is flagged."""
+    fake = ROOT / "system.py"
+    assert imports(fake) >= {"ris_thz.channel.random"}
+    found = imports(fake, "from .evaluation import heldout_set\ndef f():\n    from .training.run import run\n")
+    assert found == {"ris_thz.evaluation", "ris_thz.training.run"}
+    assert all(level(m) > level("ris_thz.system") for m in found)
+    sub = ROOT / "training" / "run.py"
+    assert imports(sub, "from ..evaluation.summary import policy_summary\nfrom . import ddpg\n") == {
+        "ris_thz.evaluation.summary", "ris_thz.training.ddpg"}

@@ -1,0 +1,87 @@
+"""The evaluation library: random search (``solve("random", tries=T)``) and the best-action tracker, the two
+references every learner's number is read against."""
+
+from __future__ import annotations
+
+import torch
+from tensordict import TensorDict
+
+from ris_thz.beamforming import solve
+from ris_thz.beamforming.linear import closed_form_precoder
+from ris_thz.channel import make_generator, sample_channels
+from ris_thz.channel.config import ScenarioConfig
+from ris_thz.evaluation import BestTracker, heldout_channels, heldout_seed
+from ris_thz.system import cascaded_channel, random_phases, sum_rate
+
+
+def _channels(B=6, K=3, M=4, N=8, hops=1):
+    cfg = ScenarioConfig(kind="iid", num_hops=hops, users=K, antennas=M, ris_elements=N, snr_db=20.0)
+    return sample_channels(cfg, B, generator=make_generator(3))
+
+
+def test_random_search_is_the_best_of_its_draws_brute_force():
+    ch = _channels()
+    T = 5
+    res = solve("random", ch, power=1.0, generator=make_generator(11), tries=T)
+    # brute-force twin: the same draws (B * T phases from the same generator, draw j of channel b at b * T + j),
+    # each scored on the original channels one by one
+    thetas = random_phases(ch.batch_size * T, ch.ris_elements, generator=make_generator(11), dtype=ch.dtype)
+    best = torch.full((ch.batch_size,), -float("inf"), dtype=torch.float64)
+    for b in range(ch.batch_size):
+        for j in range(T):
+            th = [t[b * T + j: b * T + j + 1] for t in thetas]
+            h = cascaded_channel([H[b:b + 1] for H in ch.H], ch.g[b:b + 1], ch.w[b:b + 1], th)
+            F = closed_form_precoder(h, 1.0, ch.noise_tensor()[b:b + 1])
+            best[b] = max(best[b], float(sum_rate(h, F, ch.noise_tensor()[b:b + 1])))
+    torch.testing.assert_close(res.sum_rate.double(), best, rtol=1e-4, atol=1e-4)
+    # the returned action achieves the reported rate, and it is feasible
+    assert torch.allclose(res.phases[0].abs(), torch.ones(1), atol=1e-5)
+    h = cascaded_channel(ch.H, ch.g, ch.w, res.phases)
+    torch.testing.assert_close(sum_rate(h, res.F, ch.noise_tensor()), res.sum_rate, rtol=1e-5, atol=1e-5)
+
+
+def test_random_search_never_gets_worse_with_more_tries():
+    ch = _channels()
+    few = solve("random", ch, power=1.0, generator=make_generator(5), tries=4, chunk=4).sum_rate
+    many = solve("random", ch, power=1.0, generator=make_generator(5), tries=12, chunk=4).sum_rate
+    assert bool((many >= few).all()) and bool((many > few).any())  # first chunk identical, then only better
+    one = solve("random", ch, power=1.0, generator=make_generator(5)).sum_rate
+    assert float(many.mean()) > float(one.mean())
+
+
+def _step(rate, F, theta):
+    prev = TensorDict({"F": torch.view_as_real(F), "theta_1": torch.view_as_real(theta)}, batch_size=[rate.shape[0]])
+    return TensorDict({"sum_rate": rate, "prev_action": prev}, batch_size=[rate.shape[0]])
+
+
+def test_best_tracker_keeps_the_best_action_per_env():
+    B, M, K, N = 3, 2, 2, 4
+    gen = torch.Generator().manual_seed(0)
+    actions = [(torch.randn(B, M, K, generator=gen, dtype=torch.complex64),
+                torch.randn(B, N, generator=gen, dtype=torch.complex64)) for _ in range(3)]
+    rates = torch.tensor([[1.0, 5.0, 2.0], [3.0, 5.0, 1.0], [2.0, 4.0, 2.0]])
+    tracker = BestTracker.empty(B, "cpu")
+    for r, (F, th) in zip(rates, actions):
+        tracker.update(_step(r, F, th))
+    assert tracker.sum_rate.tolist() == [3.0, 5.0, 2.0]
+    # env 0: step 1 wins; env 1: step 0 (a tie later does not replace it); env 2: step 0 (tie at step 2)
+    for b, step in enumerate([1, 0, 0]):
+        torch.testing.assert_close(tracker.F[b], actions[step][0][b])
+        torch.testing.assert_close(tracker.phases[0][b], actions[step][1][b])
+    again = BestTracker.from_state(tracker.state_dict())
+    assert again.sum_rate.tolist() == tracker.sum_rate.tolist()
+
+
+def test_heldout_set_is_seeded_and_distinct_from_other_seeds():
+    cfg = ScenarioConfig(kind="iid", num_hops=1, users=2, antennas=2, ris_elements=4)
+    a, b = heldout_channels(cfg, 4, 7, "cpu"), heldout_channels(cfg, 4, 7, "cpu")
+    c = heldout_channels(cfg, 4, 8, "cpu")
+    assert torch.equal(a.g, b.g) and not torch.equal(a.g, c.g)
+
+    class Budget:
+        eval_seed_offset = 10_000
+
+    class Cfg:
+        seed, budget = 3, Budget()
+
+    assert heldout_seed(Cfg()) == 10_003
