@@ -94,10 +94,14 @@ def sinr(h_eff: Tensor, F: Tensor, noise_power: Tensor | float) -> Tensor:
     gains = received_gains(h_eff, F)
     signal = torch.diagonal(gains, dim1=-2, dim2=-1)
     interference = gains.sum(-1) - signal
-    noise = torch.as_tensor(noise_power, dtype=signal.dtype, device=signal.device)
-    if noise.ndim == 1:
-        noise = noise.unsqueeze(-1)
-    return signal / (interference + noise)
+    return signal / (interference + per_sample(noise_power, signal))
+
+
+def per_sample(value, like: Tensor, trailing: int = 1) -> Tensor:
+    """A scalar or per-sample [B] quantity (noise power, P_t) as a real tensor on ``like``'s device that
+    broadcasts against [B, *trailing dims] (a scalar stays 0-d)."""
+    t = torch.as_tensor(value, dtype=real_dtype(like.dtype), device=like.device)
+    return t.reshape(-1, *([1] * trailing)) if t.ndim == 1 else t
 
 
 def user_rates(h_eff: Tensor, F: Tensor, noise_power: Tensor | float) -> Tensor:
@@ -123,10 +127,7 @@ def normalize_power(F: Tensor, power: Tensor | float, eps: float = 1e-30) -> Ten
         power: P_t in W, scalar or [B].
     """
     norm_sq = F.abs().square().sum(dim=(-2, -1), keepdim=True)
-    p = torch.as_tensor(power, dtype=norm_sq.dtype, device=norm_sq.device)
-    if p.ndim == 1:
-        p = p.view(-1, 1, 1)
-    return F * torch.sqrt(p / norm_sq.clamp_min(eps))
+    return F * torch.sqrt(per_sample(power, norm_sq, 2) / norm_sq.clamp_min(eps))
 
 
 def project_unit_modulus(theta: Tensor, eps: float = 1e-20) -> Tensor:

@@ -7,7 +7,7 @@ from __future__ import annotations
 
 import torch
 
-from ..system import normalize_power
+from ..system import normalize_power, per_sample
 
 Tensor = torch.Tensor
 
@@ -64,9 +64,7 @@ def zf_water_filling(h_eff: Tensor, power: Tensor | float, noise_power: Tensor |
     """ZF directions with water-filling over the interference-free user streams."""
     directions = zf_directions(h_eff)
     col_norm_sq = directions.abs().square().sum(-2)  # [B, K]
-    noise = torch.as_tensor(noise_power, dtype=col_norm_sq.dtype, device=col_norm_sq.device)
-    if noise.ndim == 1:
-        noise = noise.unsqueeze(-1)
+    noise = per_sample(noise_power, col_norm_sq)
     # Unit-norm columns: SINR_k = p_k / (sigma^2 ||pinv_k||^2), so a_k = 1 / (sigma^2 ||pinv_k||^2).
     gains = 1.0 / (noise * col_norm_sq)
     powers = water_filling(gains, power)
@@ -91,9 +89,7 @@ def closed_form_precoder(h_eff: Tensor, power: Tensor | float, noise_power: Tens
 def rzf(h_eff: Tensor, power: Tensor | float, noise_power: Tensor | float) -> Tensor:
     """Regularised ZF / MMSE precoder H^H (H H^H + (K sigma^2 / P) I)^{-1}, full power. Any K."""
     K = h_eff.shape[-2]
-    real = h_eff.real.dtype
-    P = torch.as_tensor(power, dtype=real, device=h_eff.device)
-    noise = torch.as_tensor(noise_power, dtype=real, device=h_eff.device)
+    P, noise = per_sample(power, h_eff), per_sample(noise_power, h_eff)
     alpha = (K * noise / P).reshape(-1, 1, 1) if (P.ndim or noise.ndim) else K * noise / P
     eye = torch.eye(K, dtype=h_eff.dtype, device=h_eff.device)
     gram = h_eff @ h_eff.mH + alpha * eye

@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import torch
 
+from ..system import per_sample
 from .linear import _require_zf_feasible, water_filling
 
 Tensor = torch.Tensor
@@ -49,12 +50,11 @@ def method1_precoder(h_eff: Tensor, power, noise_power, power_allocation: str = 
     U = nullspace_directions(h_eff)
     B, K = h_eff.shape[0], h_eff.shape[1]
     real = h_eff.real.dtype
-    P = torch.as_tensor(power, dtype=real, device=h_eff.device)
+    P = per_sample(power, h_eff, 0)
     if power_allocation == "equal":
-        p = (P.reshape(-1, 1) if P.ndim else P) / K * torch.ones(B, K, dtype=real, device=h_eff.device)
+        p = per_sample(power, h_eff) / K * torch.ones(B, K, dtype=real, device=h_eff.device)
     elif power_allocation == "water_filling":
-        noise = torch.as_tensor(noise_power, dtype=real, device=h_eff.device)
-        gains = torch.diagonal(h_eff @ U, dim1=-2, dim2=-1).abs().square() / (noise.reshape(-1, 1) if noise.ndim else noise)
+        gains = torch.diagonal(h_eff @ U, dim1=-2, dim2=-1).abs().square() / per_sample(noise_power, h_eff)
         p = water_filling(gains, P)
     else:
         raise ValueError(f"power_allocation: expected 'equal' or 'water_filling', got {power_allocation!r}")

@@ -23,16 +23,10 @@ from __future__ import annotations
 
 import torch
 
-from ..system import normalize_power, sum_rate
+from ..system import normalize_power, per_sample, sum_rate
 from .linear import closed_form_precoder
 
 Tensor = torch.Tensor
-
-
-def _batch(x, like: Tensor) -> Tensor:
-    """Scalar or [B] -> [B, 1] real tensor on ``like``'s device."""
-    t = torch.as_tensor(x, dtype=like.real.dtype, device=like.device)
-    return t.reshape(-1, 1) if t.ndim else t.reshape(1, 1)
 
 
 def mmse_receivers_and_weights(
@@ -42,7 +36,7 @@ def mmse_receivers_and_weights(
     T_mat = h_eff @ F  # [B, K, K], entry (k, j) = h_k^T f_j
     gains = T_mat.abs().square()
     signal_amp = torch.diagonal(T_mat, dim1=-2, dim2=-1)
-    noise = _batch(noise_power, gains) * F.abs().square().sum(dim=(-2, -1)).unsqueeze(-1) / _batch(power, gains)
+    noise = per_sample(noise_power, gains) * F.abs().square().sum(dim=(-2, -1)).unsqueeze(-1) / per_sample(power, gains)
     total = gains.sum(-1) + noise
     u = signal_amp / total.to(T_mat.dtype)
     omega = total / (total - signal_amp.abs().square()).clamp_min(torch.finfo(total.dtype).tiny)
@@ -55,7 +49,7 @@ def wmmse_precoder_step(h_eff: Tensor, u: Tensor, omega: Tensor, power, noise_po
     real = h_eff.real.dtype
     a = omega if alpha is None else omega * torch.as_tensor(alpha, dtype=real, device=h_eff.device)
     c = a * u.abs().square()  # [B, K]
-    reg = _batch(noise_power, c) / _batch(power, c) * c.sum(-1, keepdim=True)  # [B, 1]
+    reg = per_sample(noise_power, c) / per_sample(power, c) * c.sum(-1, keepdim=True)  # [B, 1]
     A = h_eff.mH  # [B, M, K], column k is conj(h_k)
     Q = (A * c.unsqueeze(-2).to(A.dtype)) @ A.mH
     eye = torch.eye(M, dtype=A.dtype, device=A.device)
@@ -87,7 +81,7 @@ def wmmse(
         F [B, M, K] with tr(F F^H) = P_t and the history [T + 1, B] of sum rates (bit/s/Hz, unweighted).
     """
     F = closed_form_precoder(h_eff, power, noise_power) if F0 is None else normalize_power(F0, power)
-    noise = _batch(noise_power, h_eff.real).squeeze(-1)
+    noise = per_sample(noise_power, h_eff.real).squeeze(-1)
     history = [sum_rate(h_eff, F, noise)]
     for _ in range(max_iters):
         u, omega, _ = mmse_receivers_and_weights(h_eff, F, power, noise_power)
