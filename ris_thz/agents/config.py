@@ -44,6 +44,24 @@ NetworkConfig = MLPConfig  # the fully connected actor / critic of the paper
 
 
 @dataclass
+class GNNConfig:
+    """Permutation-equivariant policy (:mod:`ris_thz.agents.gnn`): K user nodes and one node per RIS, message
+    passing over ``layers`` layers, phases from heads normalised to |theta| = 1; runs at any K, N_i and I.
+    Reads the raw channels (the env keeps its structured state). ``arch=mlp`` is the flat-feature baseline
+    (fixed K) with the same inputs and heads."""
+
+    name: str = "gnn"
+    kind: str = "gnn"
+    arch: str = "gnn"  # gnn | mlp
+    hidden: int = 256
+    layers: int = 2
+    phase_head: str = "both"  # linear | beam | both
+    activation: str = "relu"
+    layer_norm: bool = True
+    refine_steps: int = 0  # unrolled phase-alignment steps after the heads (0 = one pure forward pass)
+
+
+@dataclass
 class AgentBase:
     """Fields every agent schema has: its preset ``name``, the registry key ``algorithm`` (labels read
     ``<algorithm>_<mode>``, e.g. ``ddpg_heldout``) and the env keys its preset chooses."""
@@ -89,6 +107,36 @@ AgentConfig = DDPGConfig  # the default agent
 
 
 @dataclass
+class TD3Config(DDPGConfig):
+    """TD3 (Fujimoto et al. 2018) on top of the DDPG fields: twin critics, target policy smoothing and
+    delayed actor / target updates (TorchRL ``TD3Loss``; the delay is applied in the training loop)."""
+
+    algorithm: str = "td3"
+    num_qvalue_nets: int = 2  # passed explicitly (some TorchRL docs state another default)
+    policy_noise: float = 0.2  # target policy smoothing noise (in the actor's [-1, 1] reals)
+    noise_clip: float = 0.5
+    policy_delay: int = 2  # critic updates per actor (and target) update
+
+
+@dataclass
+class SumRateConfig(AgentBase):
+    """Critic-free learner on the exact sum rate (deterministic policy gradient through the known, differentiable
+    reward; Jiang et al. JSAC 2021, PODS ICML 2021): loss = -mean sum rate of the env's feasible action on a
+    batch of channels -- fresh channels at every update (``mode=heldout``) or the fixed pool (``online``).
+    One update per env step of the ``num_envs`` batched envs; no replay buffer, no exploration.
+    """
+
+    name: str = "sumrate"
+    algorithm: str = "sumrate"
+    lr: float = 1e-3  # Adam learning rate
+    lr_decay_mode: str = "cosine"  # cosine (to min_lr over the run) | inverse_time | none
+    lr_decay: float = 0.0  # inverse_time: mu_t = mu_0 / (1 + lr_decay * t)
+    min_lr: float = 1e-5
+    grad_clip: float = 1.0  # max global gradient norm (0 = off)
+    precoder: str = "env"  # differentiable F for phases mode: env (= env.phases_precoder) | rzf | zf_wf | wmmse_unrolled
+
+
+@dataclass
 class BudgetConfig:
     """How long to train and evaluate (presets: smoke, quick, paper). Steps are batched env steps."""
 
@@ -104,5 +152,5 @@ class BudgetConfig:
     num_threads: int = 1  # torch intra-op CPU threads (0 = torch's default); small nets are fastest on 1
 
 
-AGENT_SCHEMAS: dict[str, type] = {"ddpg": DDPGConfig}  # algorithm -> schema (ConfigStore: agent/<key>_schema)
-NETWORK_SCHEMAS: dict[str, type] = {"mlp": MLPConfig}  # kind -> schema (ConfigStore: network/<key>_schema)
+AGENT_SCHEMAS: dict[str, type] = {"ddpg": DDPGConfig, "td3": TD3Config, "sumrate": SumRateConfig}  # algorithm -> schema (ConfigStore: agent/<key>_schema)
+NETWORK_SCHEMAS: dict[str, type] = {"mlp": MLPConfig, "gnn": GNNConfig}  # kind -> schema (ConfigStore: network/<key>_schema)
