@@ -5,13 +5,15 @@ from omegaconf import OmegaConf
 
 from ris_thz.experiments.config import SCALES
 from ris_thz.experiments.runner import compose, compose_figure, tasks, train_config
-from ris_thz.figures import known_figures, select
+from ris_thz.experiments.report import ASSESSORS
+from ris_thz.experiments.suite import known_figures, select
 
-PAPER_FIGURES = ["fig_cdf", "fig_comparison", "fig_lr", "fig_power", "fig_rician", "fig_settings"]
+PAPER_FIGURES = known_figures()  # discovered from conf/experiment/fig_*.yaml
 
 
-def test_the_six_figures_exist():
-    assert known_figures() == PAPER_FIGURES
+def test_the_six_figures_exist_and_each_has_an_assessor():
+    assert len(PAPER_FIGURES) == 6
+    assert sorted(ASSESSORS) == PAPER_FIGURES  # every figure's claims are judged in REPORT.md
 
 
 @pytest.mark.parametrize("name", PAPER_FIGURES)

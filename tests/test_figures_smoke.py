@@ -4,7 +4,7 @@ import shutil
 
 from ris_thz.experiments.plotting import plot_figure
 from ris_thz.experiments.runner import load_figure, run_figure
-from ris_thz.figures import replot
+from ris_thz.experiments.suite import replot
 
 
 def test_distance_figure_parts_end_to_end_and_replot_from_csv_only(tmp_path):
