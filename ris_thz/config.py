@@ -127,6 +127,7 @@ def effective_config(cfg: DictConfig) -> DictConfig:
     * ``init`` (top level, optional) -> ``env.init``;
     * :func:`agent_env_keys` -> ``env.action_mode`` / ``env.phases_precoder``;
     * ``budget.episode_steps`` -> ``env.episode_steps`` (T);
+    * ``network=gnn`` -> ``env.keep_state=true`` (the GNN reads the raw channels);
     * ``mode=online`` -> ``num_envs = budget.eval_channels`` (env b serves channel b); heldout default 64.
     """
     cfg = copy.deepcopy(cfg)
@@ -141,6 +142,8 @@ def effective_config(cfg: DictConfig) -> DictConfig:
         for key, value in agent_env_keys(cfg).items():
             cfg.env[key] = value
         cfg.env.episode_steps = int(cfg.budget.episode_steps)
+        if cfg.network.kind == "gnn":  # the GNN reads the raw channels, which the env then keeps
+            cfg.env.keep_state = True
         if cfg.mode == "online":
             if cfg.num_envs is not None and int(cfg.num_envs) != int(cfg.budget.eval_channels):
                 log.warning("mode=online: num_envs=%s replaced by budget.eval_channels=%s (env b serves "

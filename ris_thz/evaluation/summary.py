@@ -62,7 +62,30 @@ def policy_summary(*, label: str, mode: str, channels: Channels, seed: int, powe
     if classical:
         entry["ratio_to"] = ratios(entry["mean_sum_rate"], classical)
     summary["policy_single_action"] = entry
+    if channels.num_hops > 0:
+        summary["theta_one"] = theta_one_context(channels, table, power=power, seed=seed, label=label,
+                                                 single=entry["mean_sum_rate"])
     return summary
+
+
+def theta_one_context(channels: Channels, table: dict, *, power: float, seed: int, label: str,
+                      single: float) -> dict[str, Any]:
+    """What the RIS adds on these channels: every mean sum rate as a ratio to the closed-form precoder with
+    theta = 1 (``zf_wf`` for K <= M, else ``rzf``), so a ratio to AO is never read without its context."""
+    from ..beamforming import solve
+    from ..beamforming.linear import closed_form_name
+
+    name = closed_form_name(channels.num_users, channels.num_antennas)
+    if name in table:
+        ref = table[name]["mean_sum_rate"]
+    else:
+        ref = float(solve(name, channels, power=power, generator=make_generator(seed, channels.device),
+                          phase_init="ones").sum_rate.double().mean())
+    out = {"reference": f"{name} (theta=1)", "mean_sum_rate": ref}
+    if ref > 0:
+        out["ratio"] = {k: v["mean_sum_rate"] / ref for k, v in table.items()}
+        out["ratio"][f"{label} single action"] = single / ref
+    return out
 
 
 def ratios(value: float, schemes: dict[str, dict]) -> dict[str, float]:
@@ -85,6 +108,12 @@ def format_summary(summary: dict, out: Path) -> str:
         lines.append(f"{'policy, 1 action':<16} {single['mean_sum_rate']:>13.3f}   deterministic, no search{extra}")
     if "ratio_to_best_classical" in summary:
         lines.append(f"\n{label} / {summary['best_classical']} (best classical) = {summary['ratio_to_best_classical']:.3f}")
+    ctx = summary.get("theta_one")
+    if ctx and "ratio" in ctx:
+        best = summary.get("best_classical")
+        parts = [f"{best} {ctx['ratio'][best]:.2f}x"] if best else []
+        parts += [f"{label} {ctx['ratio'][label]:.2f}x", f"single action {ctx['ratio'][label + ' single action']:.2f}x"]
+        lines.append(f"what the RIS adds, relative to {ctx['reference']} = {ctx['mean_sum_rate']:.3f}: " + ", ".join(parts))
     t = summary.get("train", {})
     if t.get("env_steps_per_s"):
         lines.append(f"trained {t['env_steps']} env steps ({t['frames']} frames, {t['updates']} updates); "

@@ -1,0 +1,17 @@
+# Critic-free learner on the exact sum rate (see ris_thz.agents.config.SumRateConfig): the policy outputs the
+# RIS phases, the precoder is computed in closed form / by unrolled WMMSE inside the differentiable objective.
+defaults:
+  - sumrate_schema
+  - _self_
+
+name: sumrate
+algorithm: sumrate
+lr: ${lr}
+lr_decay_mode: cosine
+lr_decay: 0.0
+min_lr: 1.0e-5
+grad_clip: 1.0
+precoder: wmmse3        # F inside the loss: 3 unrolled WMMSE iterations from RZF (differentiable)
+env_overrides:
+  action_mode: phases
+  phases_precoder: auto

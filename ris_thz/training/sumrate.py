@@ -1,0 +1,165 @@
+"""The critic-free learner: gradient ascent on the exact sum rate of the env's feasible action.
+
+Each update draws a batch of ``num_envs`` channels (``mode=heldout``: fresh draws; ``online``: the fixed pool),
+runs the policy once, and steps Adam on -mean C (eq. sys_6) -- the deterministic policy gradient through a
+known, differentiable reward (PODS), which is how learned RIS beamformers that generalise are trained
+(Jiang et al. 2021). No replay buffer, no exploration, no critic to fit.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+
+import torch
+from omegaconf import OmegaConf
+from tensordict import TensorDict
+
+from ..agents.config import SumRateConfig
+from ..agents.exact import check_precoder_name, feasible_action
+from ..agents.networks import make_actor
+from ..system import user_rates
+from .ddpg import METRIC_FIELDS, metrics_row, progress_bar  # noqa: F401  (one metrics schema for every agent)
+from .registry import AgentSpec, register_agent
+from .state import TrainContext
+
+LR_MODES = ("cosine", "inverse_time", "none")
+
+
+class SumRateLearner:
+    """A policy (TensorDictModule -> "action"), its Adam optimiser and the learning-rate rule."""
+
+    def __init__(self, actor, cfg: SumRateConfig, total_updates: int):
+        if cfg.lr <= 0:
+            raise ValueError(f"agent.lr: must be > 0, got {cfg.lr}")
+        if cfg.lr_decay_mode not in LR_MODES:
+            raise ValueError(f"agent.lr_decay_mode: expected one of {list(LR_MODES)}, got {cfg.lr_decay_mode!r}")
+        if cfg.grad_clip < 0:
+            raise ValueError(f"agent.grad_clip: must be >= 0 (0 = off), got {cfg.grad_clip}")
+        check_precoder_name(cfg.precoder)
+        self.actor, self.policy, self.cfg = actor, actor, cfg
+        self.optimizer = torch.optim.Adam([p for p in actor.parameters() if p.requires_grad], lr=cfg.lr)
+        self.total_updates = max(1, int(total_updates))
+        self.num_updates = 0
+
+    def learning_rate(self, t: int) -> float:
+        """mu_t: cosine from lr to min_lr over the run | lr / (1 + lr_decay t) | constant."""
+        c = self.cfg
+        if c.lr_decay_mode == "cosine":
+            frac = min(t, self.total_updates) / self.total_updates
+            return c.min_lr + 0.5 * (c.lr - c.min_lr) * (1.0 + math.cos(math.pi * frac))
+        if c.lr_decay_mode == "inverse_time":
+            return max(c.min_lr, c.lr / (1.0 + c.lr_decay * t))
+        return c.lr
+
+    def train(self, mode: bool = True) -> None:
+        self.actor.train(mode)
+
+    def update(self, env) -> tuple[dict, torch.Tensor, torch.Tensor, list[torch.Tensor]]:
+        """One step on the env's current channels: (stats, per-channel sum rate [B], F, phases)."""
+        base = env.base_env
+        td = self.actor(env.reset())
+        F, theta, h_eff = feasible_action(base, td.get("action"), self.cfg.precoder)
+        rate = user_rates(h_eff, F, base._noise).sum(-1)
+        loss = -rate.mean()
+        self.optimizer.zero_grad(set_to_none=True)
+        loss.backward()
+        params = [p for g in self.optimizer.param_groups for p in g["params"] if p.grad is not None]
+        if self.cfg.grad_clip > 0:
+            torch.nn.utils.clip_grad_norm_(params, self.cfg.grad_clip)
+        self.optimizer.step()
+        self.num_updates += 1
+        self.set_lrs([self.learning_rate(self.num_updates)])
+        return {"loss_actor": loss.detach()}, rate.detach(), F.detach(), [t.detach() for t in theta]
+
+    def lrs(self) -> list[float]:
+        return [self.optimizer.param_groups[0]["lr"]]
+
+    def set_lrs(self, lrs: list[float]) -> None:
+        for group in self.optimizer.param_groups:
+            group["lr"] = lrs[0]
+
+    def state_dict(self) -> dict:
+        return {"actor": self.actor.state_dict(), "optimizer": self.optimizer.state_dict(),
+                "num_updates": self.num_updates}
+
+    def load_state_dict(self, state: dict) -> None:
+        self.actor.load_state_dict(state["actor"])
+        self.optimizer.load_state_dict(state["optimizer"])
+        self.num_updates = int(state["num_updates"])
+
+
+def make_policy(env, cfg):
+    """The actor of ``network=<preset>`` for ``env``: the GNN on the raw channels, or the MLP on
+    ``observation`` (unbounded reals; the env projects them)."""
+    net = OmegaConf.to_object(cfg.network)
+    if net.kind == "gnn":
+        from ..agents.gnn import make_gnn_actor
+
+        fields = {k: v for k, v in vars(net).items() if k not in ("name", "kind")}
+        return make_gnn_actor(env, fields)
+    obs_dim = int(env.observation_spec["observation"].shape[-1])
+    return make_actor(obs_dim, int(env.action_spec.shape[-1]), net)
+
+
+def build_sumrate(env, cfg, device: torch.device) -> SumRateLearner:
+    total = int(cfg.budget.episodes) * int(cfg.budget.episode_steps)
+    return SumRateLearner(make_policy(env, cfg).to(device), OmegaConf.to_object(cfg.agent), total)
+
+
+def train_sumrate(ctx: TrainContext) -> dict:
+    """``budget.episodes x budget.episode_steps`` updates, each on ``num_envs`` channels; the running best
+    feasible action per env is tracked (online: that is the result on the pool)."""
+    cfg, env, learner, state = ctx.cfg, ctx.env, ctx.learner, ctx.state
+    B, T, total = int(env.batch_size[0]), int(cfg.budget.episode_steps), ctx.total_steps
+    stats = {"train_steps": 0, "train_updates": 0, "seconds": 0.0}
+    t_start = time.perf_counter()
+    bar = progress_bar(ctx.progress, total, state.step, ctx.label)
+    episode_sum, episode_steps, losses = 0.0, 0, {}
+    try:
+        learner.train(True)
+        while state.step < total:
+            losses, rate, F, theta = learner.update(env)
+            state.step += 1
+            state.frames += B
+            stats["train_steps"] += 1
+            stats["train_updates"] += 1
+            reward = float(rate.mean())
+            state.reward_sum += reward
+            episode_sum += reward
+            episode_steps += 1
+            state.best.update(executed(rate, F, theta))
+            episode_end = state.step % T == 0
+            if episode_end:
+                state.episode += 1
+            if state.step % int(cfg.logger.log_interval) == 0 or state.step == total:
+                ctx.logger.log(metrics_row(ctx, reward, episode_sum / max(episode_steps, 1), losses,
+                                           time.perf_counter() - t_start, stats))
+            if episode_end:
+                episode_sum, episode_steps = 0.0, 0
+            if state.step % int(cfg.budget.checkpoint_interval) == 0:
+                ctx.save()
+            if bar is not None:
+                bar.update(1)
+                if state.step % 10 == 0:
+                    bar.set_postfix(avg_reward=f"{state.reward_sum / state.step:.3f}",
+                                    best=f"{float(state.best.sum_rate.mean()):.3f}")
+            if cfg.budget.max_seconds and time.perf_counter() - t_start > float(cfg.budget.max_seconds):
+                break
+    finally:
+        learner.train(False)
+        if bar is not None:
+            bar.close()
+    stats["seconds"] = time.perf_counter() - t_start
+    return stats
+
+
+def executed(rate: torch.Tensor, F: torch.Tensor, theta: list[torch.Tensor]) -> TensorDict:
+    """The step's feasible actions in the env's output layout (what :class:`BestTracker` reads)."""
+    prev = {"F": torch.view_as_real(F)} | {f"theta_{i + 1}": torch.view_as_real(t) for i, t in enumerate(theta)}
+    B = rate.shape[0]
+    return TensorDict({"sum_rate": rate, "prev_action": TensorDict(prev, batch_size=[B])}, batch_size=[B])
+
+
+register_agent(AgentSpec("sumrate", SumRateConfig, build=build_sumrate, train=train_sumrate,
+                         description="critic-free: gradient ascent on the exact sum rate of the feasible action"))
