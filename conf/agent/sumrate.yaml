@@ -11,7 +11,7 @@ lr_decay_mode: cosine
 lr_decay: 0.0
 min_lr: 1.0e-5
 grad_clip: 1.0
-precoder: wmmse3        # F inside the loss: 3 unrolled WMMSE iterations from RZF (differentiable)
+precoder: env           # F inside the loss = the env's phases_precoder (what evaluation executes)
 env_overrides:
   action_mode: phases
-  phases_precoder: auto
+  phases_precoder: wmmse3   # 3 unrolled WMMSE steps from RZF: differentiable, good at low SNR

@@ -80,7 +80,20 @@ class DDPGConfig(AgentBase):
       * ``per_step``     mu <- (1 - lambda) mu after every update,
       * ``per_episode``  mu <- (1 - lambda) mu after every episode (T env steps),
       * ``weight_decay`` constant mu, Adam weight decay lambda (L2 on the weights),
+      * ``inverse_time`` mu_t = mu_0 / (1 + lambda t) after t updates (the ``decay`` argument of the Keras /
+        TensorFlow optimisers of the paper's era; lambda >= 0, any size),
       * ``none``         constant mu.
+    Every decayed rate is floored at ``min_lr``.
+
+    ``feasible_actions``: false (default) -- the actor outputs reals, the env projects them (the critic sees the
+    raw reals); true -- the actor's output passes through a differentiable projection onto the feasible set in
+    the env's feature layout (phases mode: every complex theta entry to unit modulus; full mode: F to unit
+    Frobenius norm, theta to unit modulus), and the replay stores the projection of the executed (noisy)
+    action, so the critic sees the feasible action the env executes (not for ``env.residual=true``).
+
+    ``actor_gradient``: ``critic`` (default) -- deterministic policy gradient through Q(s, pi(s)); ``exact``
+    -- the actor ascends the known, differentiable sum rate (:func:`ris_thz.agents.exact.feasible_sum_rate`)
+    of pi(s) on the env's current channels (the batch just collected); the critic is still trained as usual.
     """
 
     gamma: float = 0.0  # beta in the paper (0.99); 0 treats the task as the contextual bandit it is
@@ -88,7 +101,7 @@ class DDPGConfig(AgentBase):
     critic_lr: float = 1e-3  # mu_c
     tau: float = 1e-3  # tau_a = tau_c (Table I uses the same value; one SoftUpdate)
     lr_decay: float = 0.005  # lambda_a = lambda_c
-    lr_decay_mode: str = "per_episode"  # per_episode | per_step | weight_decay | none
+    lr_decay_mode: str = "per_episode"  # per_episode | per_step | weight_decay | inverse_time | none
     min_lr: float = 1e-5  # floor for the decayed learning rates
     buffer_size: int = 100_000  # D (transitions)
     batch_size: int = 16  # W
@@ -101,6 +114,8 @@ class DDPGConfig(AgentBase):
     grad_clip: float = 0.0  # 0 = off; max global grad norm otherwise
     reward_scale: float = 1.0  # the critic regresses reward_scale * r (metrics report raw sum rates)
     eval_noise_sigma: float = 0.0  # Gaussian noise on the actor's reals during evaluation refinement (0 = deterministic)
+    feasible_actions: bool = False  # actor output projected onto the feasible set; replay stores projected actions
+    actor_gradient: str = "critic"  # critic (DPG through Q) | exact (gradient of the known sum rate, current channels)
 
 
 AgentConfig = DDPGConfig  # the default agent

@@ -3,14 +3,19 @@
 ``make_agent`` builds actor, critic, ``DDPGLoss`` (+ TD(0) value estimator with ``gamma``), ``SoftUpdate``
 (tau), the annealed exploration module, both Adam optimisers and the learning-rate schedule;
 ``Agent.update`` does one gradient step of critic and actor on a sampled minibatch.
+
+Options (``agent.*``, defaults = the plain DDPG above): ``feasible_actions`` (a projection onto the feasible set
+at the actor's output; :meth:`Agent.on_collected` projects the executed actions before they enter the replay)
+and ``actor_gradient=exact`` (the actor ascends the exact sum rate of the env's current channels, read from the
+batch handed to :meth:`Agent.on_collected`, instead of the critic's Q).
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import torch
-from tensordict import TensorDictBase
+from tensordict import TensorDict, TensorDictBase
 from tensordict.nn import TensorDictModule, TensorDictSequential
 from torchrl.data import Bounded
 from torchrl.modules import AdditiveGaussianModule, OrnsteinUhlenbeckProcessModule
@@ -18,29 +23,45 @@ from torchrl.objectives import DDPGLoss, SoftUpdate
 
 from .config import DDPGConfig as AgentConfig
 from .config import MLPConfig as NetworkConfig
-from .networks import make_actor, make_critic
+from .networks import FeasibleProjection, fit_whitening, make_actor, make_critic
 
-LR_DECAY_MODES = ("per_step", "per_episode", "weight_decay", "none")
+LR_DECAY_MODES = ("per_step", "per_episode", "weight_decay", "inverse_time", "none")
+ACTOR_GRADIENTS = ("critic", "exact")
 
 
 class LRSchedule:
-    """The paper's mu^(t) = lambda mu^(t-1), read as mu <- (1 - lambda) mu (see AgentConfig.lr_decay_mode)."""
+    """The paper's mu^(t) = lambda mu^(t-1), read as mu <- (1 - lambda) mu (see AgentConfig.lr_decay_mode), or
+    ``inverse_time``: mu_t = mu_0 / (1 + lambda t) after t updates (mu_0 = each group's rate at construction)."""
 
     def __init__(self, optimizers: list[torch.optim.Optimizer], mode: str, decay: float, min_lr: float):
         if mode not in LR_DECAY_MODES:
             raise ValueError(f"agent.lr_decay_mode: expected one of {list(LR_DECAY_MODES)}, got {mode!r}")
-        if not 0.0 <= decay < 1.0:
+        if mode == "inverse_time":
+            if not decay >= 0.0:
+                raise ValueError(f"agent.lr_decay: expected lambda >= 0 for lr_decay_mode=inverse_time, got {decay}")
+        elif not 0.0 <= decay < 1.0:
             raise ValueError(f"agent.lr_decay: expected 0 <= lambda < 1, got {decay}")
         self.optimizers, self.mode, self.factor, self.min_lr = optimizers, mode, 1.0 - decay, min_lr
+        self.decay = decay
+        self.initial = [[group["lr"] for group in opt.param_groups] for opt in optimizers]  # mu_0 per group
+        self.t = 0  # updates seen (inverse_time)
 
     def _decay(self) -> None:
         for opt in self.optimizers:
             for group in opt.param_groups:
                 group["lr"] = max(self.min_lr, group["lr"] * self.factor)
 
+    def _inverse_time(self) -> None:
+        for opt, lr0 in zip(self.optimizers, self.initial):
+            for group, mu0 in zip(opt.param_groups, lr0):
+                group["lr"] = max(self.min_lr, mu0 / (1.0 + self.decay * self.t))
+
     def after_update(self) -> None:
+        self.t += 1
         if self.mode == "per_step":
             self._decay()
+        elif self.mode == "inverse_time":
+            self._inverse_time()
 
     def after_episode(self) -> None:
         if self.mode == "per_episode":
@@ -63,11 +84,61 @@ class Agent:
     schedule: LRSchedule
     cfg: AgentConfig
     num_updates: int = 0
+    projection: FeasibleProjection | None = None  # agent.feasible_actions (also inside the actor's output)
+    env: object | None = field(default=None, repr=False)  # the env (actor_gradient=exact: its current channels)
+    _current: TensorDictBase | None = field(default=None, init=False, repr=False)  # exact: see on_collected
+    _last_actor_loss: torch.Tensor = field(default_factory=lambda: torch.tensor(float("nan")), init=False,
+                                           repr=False)  # reported while the actor step is skipped
 
     def train(self, mode: bool = True) -> None:
         """Batch norm in training mode for updates, running statistics while acting."""
         self.actor.train(mode)
         self.critic.train(mode)
+
+    def fit_whitening(self, observation: torch.Tensor) -> None:
+        """Fit the input whitening of actor and critic on the first collected observations."""
+        fit_whitening(self.actor, self.critic, observation)
+
+    def on_collected(self, data: TensorDictBase) -> TensorDictBase:
+        """The collected batch (one env step of the B envs, flat [B]) as the replay should store it.
+
+        ``feasible_actions``: ``action`` is replaced by its projection onto the feasible set (the executed noisy
+        action, as the env executes it). ``actor_gradient=exact``: keeps the observations of the env's current
+        channels for the next actor steps: ``("next", "observation")`` of the envs that did not finish (the
+        collector has already reset those that did, and their channels are new)."""
+        if self.projection is not None:
+            data = data.clone(False)
+            with torch.no_grad():
+                data.set("action", self.projection(data.get("action")))
+        if self.cfg.actor_gradient == "exact":
+            nxt = data.get("next")
+            valid = ~nxt.get("done").reshape(-1)
+            self._current = TensorDict({"observation": nxt.get("observation").detach(), "valid": valid},
+                                       batch_size=data.batch_size)
+        return data
+
+    def actor_loss(self, batch: TensorDictBase) -> torch.Tensor | None:
+        """The actor's loss: -Q(s, pi(s)) on ``batch`` (``actor_gradient=critic``) or -mean sum rate of pi(s) on
+        the env's current channels (``exact``; None when no current observation is valid, e.g. at an episode
+        end or before the first :meth:`on_collected`)."""
+        if self.cfg.actor_gradient != "exact":
+            return self.loss.loss_actor(batch)[0]
+        from .exact import feasible_sum_rate  # noqa: PLC0415  (agents.exact is only needed for this option)
+
+        current = self._current
+        if current is None:
+            return None
+        valid = current.get("valid")
+        if int(valid.sum()) < (2 if self._actor_has_batch_norm() else 1):
+            return None
+        action = self.actor(TensorDict({"observation": current.get("observation")},
+                                       batch_size=current.batch_size)).get("action")
+        rate = feasible_sum_rate(getattr(self.env, "base_env", self.env), action)
+        return -rate[valid].mean()
+
+    def _actor_has_batch_norm(self) -> bool:
+        return self.actor.training and any(isinstance(m, torch.nn.modules.batchnorm._BatchNorm)
+                                           for m in self.actor.modules())
 
     def _descend(self, loss: torch.Tensor, optim: torch.optim.Optimizer, params) -> None:
         """One gradient step on ``loss`` (with optional gradient-norm clipping)."""
@@ -85,13 +156,15 @@ class Agent:
         # Critic first, then the actor against the updated critic (torchrl sota-implementations/ddpg order).
         loss_value, _ = self.loss.loss_value(batch)
         self._descend(loss_value, self.optim_critic, self.loss.value_network_params)
-        loss_actor, _ = self.loss.loss_actor(batch)
-        self._descend(loss_actor, self.optim_actor, self.loss.actor_network_params)
+        loss_actor = self.actor_loss(batch)
+        if loss_actor is not None:
+            self._descend(loss_actor, self.optim_actor, self.loss.actor_network_params)
+            self._last_actor_loss = loss_actor.detach()
         self.num_updates += 1
         if self.num_updates % max(1, cfg.target_update_interval) == 0:
             self.target_updater.step()
         self.schedule.after_update()
-        return {"loss_actor": loss_actor.detach(), "loss_value": loss_value.detach()}
+        return {"loss_actor": self._last_actor_loss, "loss_value": loss_value.detach()}
 
     def lrs(self) -> list[float]:
         """Current (actor, critic) learning rates."""
@@ -118,6 +191,7 @@ class Agent:
         self.optim_critic.load_state_dict(state["optim_critic"])
         self.exploration.load_state_dict(state["exploration"])
         self.num_updates = int(state["num_updates"])
+        self.schedule.t = self.num_updates  # one after_update() per update (inverse_time resumes at t)
 
 
 def _trainable(params) -> list[torch.Tensor]:
@@ -134,34 +208,70 @@ def validate_agent_config(cfg: AgentConfig) -> None:
         (cfg.target_update_interval >= 1, "agent.target_update_interval: must be >= 1"),
         (cfg.exploration in ("gaussian", "ou"), f"agent.exploration: expected gaussian or ou, got {cfg.exploration!r}"),
         (cfg.exploration_sigma_init >= 0 and cfg.exploration_sigma_end >= 0, "agent.exploration_sigma_*: must be >= 0"),
+        (cfg.actor_gradient in ACTOR_GRADIENTS,
+         f"agent.actor_gradient: expected one of {list(ACTOR_GRADIENTS)}, got {cfg.actor_gradient!r}"),
     ]
     for ok, msg in checks:
         if not ok:
             raise ValueError(msg)
 
 
+def feasible_projection(agent_cfg: AgentConfig, env) -> FeasibleProjection | None:
+    """The actor-output projection of ``agent.feasible_actions=true`` for ``env`` (None when off)."""
+    if not agent_cfg.feasible_actions:
+        return None
+    if env is None:
+        raise ValueError("agent.feasible_actions=true: the agent needs the env (its action layout and sizes)")
+    base = getattr(env, "base_env", env)
+    if base.cfg.residual:
+        raise ValueError("agent.feasible_actions=true needs env.residual=false: a residual action is a correction "
+                         "of the previous action, not a point of the feasible set")
+    return FeasibleProjection.for_env(base)
+
+
+def _check_exact(agent_cfg: AgentConfig, env) -> None:
+    if agent_cfg.actor_gradient == "exact" and env is None:
+        raise ValueError("agent.actor_gradient=exact: the agent needs the training env (a TransformedEnv over "
+                         "RISEnv) to evaluate the sum rate of its channels")
+
+
+def exploration_spec(action_dim: int, net_cfg: NetworkConfig, device) -> Bounded:
+    """The box the exploration noise is clipped to: the actor's reals live in [-1, 1] (tanh)."""
+    bound = 1.0 if net_cfg.actor_output == "tanh" else 1e6
+    return Bounded(-bound, bound, shape=(action_dim,), device=device)
+
+
+def make_exploration(spec: Bounded, agent_cfg: AgentConfig, *, num_envs: int, device) -> torch.nn.Module:
+    """The annealed exploration noise (Gaussian or Ornstein-Uhlenbeck) added to the actor's reals."""
+    annealing_steps = max(1, agent_cfg.exploration_annealing_frames // max(1, num_envs))  # step() per env step
+    if agent_cfg.exploration == "gaussian":
+        return AdditiveGaussianModule(
+            spec=spec, sigma_init=agent_cfg.exploration_sigma_init, sigma_end=agent_cfg.exploration_sigma_end,
+            annealing_num_steps=annealing_steps, safe=True, device=device,
+        )
+    # Ornstein-Uhlenbeck: needs `is_init` from an InitTracker transform in the env
+    return OrnsteinUhlenbeckProcessModule(
+        spec=spec, eps_init=1.0, eps_end=agent_cfg.exploration_sigma_end / max(agent_cfg.exploration_sigma_init, 1e-12),
+        annealing_num_steps=annealing_steps, sigma=agent_cfg.exploration_sigma_init, safe=True, device=device,
+    )
+
+
 def make_agent(obs_dim: int, action_dim: int, agent_cfg: AgentConfig, net_cfg: NetworkConfig,
-               *, num_envs: int, device: torch.device) -> Agent:
-    """Actor, critic, loss, target updater, exploration, optimisers and LR schedule on ``device``."""
+               *, num_envs: int, device: torch.device, env=None) -> Agent:
+    """Actor, critic, loss, target updater, exploration, optimisers and LR schedule on ``device``.
+
+    ``env`` (the training env) is needed by ``agent.feasible_actions`` (layout, sizes) and
+    ``agent.actor_gradient=exact`` (the sum rate of its current channels)."""
     validate_agent_config(agent_cfg)
-    actor = make_actor(obs_dim, action_dim, net_cfg).to(device)
+    projection = feasible_projection(agent_cfg, env)
+    _check_exact(agent_cfg, env)
+    actor = make_actor(obs_dim, action_dim, net_cfg, projection=projection).to(device)
     critic = make_critic(obs_dim, action_dim, net_cfg).to(device)
 
     # The actor's reals live in [-1, 1] (tanh): noise is added there and clipped back into that box; the env's
     # projection turns any reals into a feasible (F, Phi).
-    bound = 1.0 if net_cfg.actor_output == "tanh" else 1e6
-    spec = Bounded(-bound, bound, shape=(action_dim,), device=device)
-    annealing_steps = max(1, agent_cfg.exploration_annealing_frames // max(1, num_envs))  # step() per env step
-    if agent_cfg.exploration == "gaussian":
-        exploration = AdditiveGaussianModule(
-            spec=spec, sigma_init=agent_cfg.exploration_sigma_init, sigma_end=agent_cfg.exploration_sigma_end,
-            annealing_num_steps=annealing_steps, safe=True, device=device,
-        )
-    else:  # Ornstein-Uhlenbeck: needs `is_init` from an InitTracker transform in the env
-        exploration = OrnsteinUhlenbeckProcessModule(
-            spec=spec, eps_init=1.0, eps_end=agent_cfg.exploration_sigma_end / max(agent_cfg.exploration_sigma_init, 1e-12),
-            annealing_num_steps=annealing_steps, sigma=agent_cfg.exploration_sigma_init, safe=True, device=device,
-        )
+    spec = exploration_spec(action_dim, net_cfg, device)
+    exploration = make_exploration(spec, agent_cfg, num_envs=num_envs, device=device)
     policy = TensorDictSequential(actor, exploration)
 
     loss = DDPGLoss(actor, critic, loss_function="l2", delay_actor=True, delay_value=True)
@@ -173,4 +283,4 @@ def make_agent(obs_dim: int, action_dim: int, agent_cfg: AgentConfig, net_cfg: N
     optim_critic = torch.optim.Adam(_trainable(loss.value_network_params), lr=agent_cfg.critic_lr, weight_decay=wd)
     schedule = LRSchedule([optim_actor, optim_critic], agent_cfg.lr_decay_mode, agent_cfg.lr_decay, agent_cfg.min_lr)
     return Agent(actor, critic, exploration, policy, loss, target_updater, optim_actor, optim_critic, schedule,
-                 agent_cfg)
+                 agent_cfg, projection=projection, env=env)

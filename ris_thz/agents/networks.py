@@ -16,15 +16,21 @@ Both are fully connected: input layer, two hidden layers with batch norm between
 
 Hidden widths come from ``network=small|paper|large``; any number of hidden layers works, batch norm goes after
 every hidden layer except the last one (with two layers: between them, as the paper has it).
+
+Optional (``agent.feasible_actions=true``): a :class:`FeasibleProjection` after the actor's output maps its reals
+onto the feasible set in the env's feature layout, so that what the critic sees is the action the env executes.
 """
 
 from __future__ import annotations
+
+import math
 
 import torch
 from tensordict.nn import TensorDictModule
 from torch import nn
 from torchrl.modules import ValueOperator
 
+from ..envs.layout import complex_to_features, features_to_complex
 from .config import NetworkConfig
 
 _ACTIVATIONS = {"relu": nn.ReLU, "tanh": nn.Tanh, "elu": nn.ELU}
@@ -63,8 +69,9 @@ class MLP(nn.Module):
     """Input layer, hidden layers (batch norm between them), output layer; works on any leading batch shape."""
 
     def __init__(self, in_dim: int, hidden: list[int], out_dim: int, *, activation: str, batch_norm: bool,
-                 whiten: bool, output: str = "linear"):
+                 whiten: bool, output: str = "linear", projection: nn.Module | None = None):
         super().__init__()
+        self.projection = projection  # stateless (no parameters or buffers): state_dict keys are unchanged
         if len(hidden) < 1 or any(int(h) <= 0 for h in hidden):
             raise ValueError(f"network hidden widths: expected positive integers, got {list(hidden)}")
         act = _activation(activation)
@@ -88,6 +95,8 @@ class MLP(nn.Module):
             x = self.whiten(x)
         lead = x.shape[:-1]
         y = self.body(x.reshape(-1, x.shape[-1]))  # BatchNorm1d wants [N, C]
+        if self.projection is not None:
+            y = self.projection(y)
         return y.reshape(*lead, y.shape[-1])
 
 
@@ -133,9 +142,57 @@ class Critic(nn.Module):
         return q.reshape(*lead, 1)
 
 
-def make_actor(obs_dim: int, action_dim: int, cfg: NetworkConfig) -> TensorDictModule:
+class FeasibleProjection(nn.Module):
+    """Differentiable projection of action reals [..., D_a] onto the feasible set, in the env's feature layout.
+
+    The action is the env's: ``[F (full mode only), theta_1, ..., theta_I]``, each complex block laid out by
+    :mod:`ris_thz.envs.layout` (``blocks`` or ``interleaved``). Every theta entry becomes theta / |theta| (zeros
+    -> 1, as :func:`ris_thz.system.project_unit_modulus`); F is scaled to unit Frobenius norm (all-zero -> the
+    all-ones matrix, normalised, as the env's guard). The env's own projection (theta / |theta|, tr(F F^H) =
+    P_t) is scale invariant, so it maps a projected action to the very same feasible (F, Phi) as the raw one,
+    and the projection is idempotent. No parameters or buffers.
+    """
+
+    def __init__(self, *, layout: str, full: bool, antennas: int, users: int, ris_elements: list[int],
+                 eps: float = 1e-20):
+        super().__init__()
+        self.layout, self.full, self.eps = layout, bool(full), float(eps)
+        self.shapes = ([(int(antennas), int(users))] if self.full else []) + [(int(n),) for n in ris_elements]
+        self.action_dim = sum(2 * math.prod(shape) for shape in self.shapes)
+        features_to_complex(torch.zeros(1, 2 * math.prod(self.shapes[0])), self.shapes[0], layout)  # checks layout
+
+    @classmethod
+    def for_env(cls, env) -> "FeasibleProjection":
+        """The projection matching ``env`` (a TransformedEnv over a RISEnv, or the RISEnv itself)."""
+        base = getattr(env, "base_env", env)
+        return cls(layout=base.cfg.layout, full=base.full, antennas=base.M, users=base.K, ris_elements=list(base.Ns))
+
+    def forward(self, action: torch.Tensor) -> torch.Tensor:
+        if action.shape[-1] != self.action_dim:
+            raise ValueError(f"FeasibleProjection: expected {self.action_dim} action features, got {action.shape[-1]}")
+        parts, offset = [], 0
+        for i, shape in enumerate(self.shapes):
+            width = 2 * math.prod(shape)
+            z = features_to_complex(action[..., offset:offset + width], shape, self.layout)
+            offset += width
+            if self.full and i == 0:  # F: unit Frobenius norm
+                norm = z.abs().square().sum((-2, -1), keepdim=True).sqrt()
+                zero = norm <= self.eps
+                z = torch.where(zero, torch.ones_like(z), z)
+                norm = torch.where(zero, torch.full_like(norm, math.prod(shape) ** 0.5), norm)
+                z = z / norm
+            else:  # theta: unit modulus, zeros -> 1
+                mag = z.abs()
+                z = torch.where(mag > self.eps, z / mag.clamp_min(self.eps), torch.ones_like(z))
+            parts.append(complex_to_features(z, len(shape), self.layout))
+        return torch.cat(parts, -1)
+
+
+def make_actor(obs_dim: int, action_dim: int, cfg: NetworkConfig, *,
+               projection: nn.Module | None = None) -> TensorDictModule:
+    """The actor; ``projection`` (e.g. :class:`FeasibleProjection`) is applied to its output when given."""
     net = MLP(obs_dim, list(cfg.actor_hidden), action_dim, activation=cfg.actor_activation,
-              batch_norm=cfg.batch_norm, whiten=cfg.whiten_inputs, output=cfg.actor_output)
+              batch_norm=cfg.batch_norm, whiten=cfg.whiten_inputs, output=cfg.actor_output, projection=projection)
     return TensorDictModule(net, in_keys=["observation"], out_keys=["action"])
 
 

@@ -17,7 +17,7 @@ from .linear import _require_zf_feasible, closed_form_name, mrt, rzf, zf, zf_wat
 from .maxmin import maxmin_precoder
 from .nullspace import method1_precoder
 from .rcg import riemannian_ascent
-from .wmmse import wmmse
+from .wmmse import unrolled_wmmse, wmmse
 
 _CLOSED_FORM = {
     "mrt": lambda h: mrt(h, 1.0),
@@ -99,15 +99,16 @@ def _method2(problem: Problem, phases=None, phase_init: str = "ones", max_iters:
 @register_solver("random")
 def _random(problem: Problem, precoder: str = "auto", tries: int = 1, chunk: int = 64) -> dict:
     """Random search: the best of ``tries`` uniformly random phase draws per channel, each with a fixed-phase
-    precoder (``auto`` = zf_wf if K <= M, else rzf). ``tries=1`` is the floor (one random draw); the
+    precoder (``auto`` = zf_wf if K <= M, else rzf; ``wmmse<T>`` = T unrolled WMMSE steps). ``tries=1`` is the floor (one random draw); the
     reference for any best-of-T result (a learner's T evaluated actions must beat it at the same T).
 
     Draws come in chunks of ``chunk`` per channel (index b * n + j = draw j of channel b)."""
     K, M = problem.num_users, problem.num_antennas
     if precoder == "auto":
         precoder = closed_form_name(K, M)
-    if precoder not in _CLOSED_FORM:
-        raise ValueError(f"precoder: expected 'auto' or one of {sorted(_CLOSED_FORM)}, got {precoder!r}")
+    unrolled = precoder.startswith("wmmse") and precoder[5:].isdigit()  # wmmse<T>: the learners' precoder
+    if precoder not in _CLOSED_FORM and not unrolled:
+        raise ValueError(f"precoder: expected 'auto', 'wmmse<T>' or one of {sorted(_CLOSED_FORM)}, got {precoder!r}")
     if int(tries) < 1:
         raise ValueError(f"tries: must be >= 1, got {tries}")
     B = problem.batch_size
@@ -119,7 +120,7 @@ def _random(problem: Problem, precoder: str = "auto", tries: int = 1, chunk: int
         h = rep.h_eff(theta)
         if precoder in ("zf", "zf_wf"):
             _require_zf_feasible(h, precoder)
-        F = _CLOSED_FORM[precoder](h)
+        F = unrolled_wmmse(h, int(precoder[5:])) if unrolled else _CLOSED_FORM[precoder](h)
         rate, j = sum_rate(h, F, 1.0).view(B, n).max(-1)
         pick = torch.arange(B, device=rate.device) * n + j
         F, theta = F[pick], [t[pick] for t in theta]

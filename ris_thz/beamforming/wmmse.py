@@ -24,7 +24,7 @@ from __future__ import annotations
 import torch
 
 from ..system import normalize_power, per_sample, sum_rate
-from .linear import closed_form_precoder
+from .linear import closed_form_precoder, rzf
 
 Tensor = torch.Tensor
 
@@ -55,6 +55,19 @@ def wmmse_precoder_step(h_eff: Tensor, u: Tensor, omega: Tensor, power, noise_po
     eye = torch.eye(M, dtype=A.dtype, device=A.device)
     rhs = A * (a.to(A.dtype) * u).unsqueeze(-2)
     F = torch.linalg.solve(Q + reg.unsqueeze(-1).to(A.dtype) * eye, rhs)
+    return normalize_power(F, power)
+
+
+def unrolled_wmmse(h_eff: Tensor, iters: int, power=1.0, noise_power=1.0) -> Tensor:
+    """``iters`` WMMSE block updates (u, omega) -> F from RZF, with no early stop and no data-dependent branch:
+    differentiable end to end (a learner's precoder inside its sum-rate loss; env.phases_precoder=wmmse<T>).
+    Runs on the normalised channel h sqrt(P_t) / sigma_n (SINRs are invariant) and returns F [B, M, K] with
+    tr(F F^H) = P_t."""
+    h = h_eff * (per_sample(power, h_eff, 2) / per_sample(noise_power, h_eff, 2)).sqrt().to(h_eff.dtype)
+    F = rzf(h, 1.0, 1.0)
+    for _ in range(int(iters)):
+        u, omega, _ = mmse_receivers_and_weights(h, F, 1.0, 1.0)
+        F = wmmse_precoder_step(h, u, omega, 1.0, 1.0)
     return normalize_power(F, power)
 
 

@@ -11,7 +11,7 @@ from dataclasses import dataclass
 from typing import Optional
 
 ACTION_MODES = ("full", "phases")
-PHASES_PRECODERS = ("zf_wf", "zf", "rzf", "mrt", "wmmse", "method1", "method2")
+PHASES_PRECODERS = ("zf_wf", "zf", "rzf", "mrt", "wmmse", "method1", "method2")  # and wmmse<T> (T unrolled steps)
 INITS = ("random", "method1", "method2")
 CHANNEL_PROCESSES = ("static", "gauss_markov")
 NORMALIZATIONS = ("observation_norm", "vecnorm", "none")
@@ -32,7 +32,8 @@ class EnvConfig:
             ``phases_precoder`` on the resulting composite channel (a common, easier variant; not the paper's).
             ``auto`` -- left to the agent preset (``agent.env_overrides``), else ``full``; see :func:`resolve_auto`.
         phases_precoder: precoder used in ``phases`` mode: zf_wf (ZF + water-filling, K <= M) | zf (K <= M) |
-            rzf | mrt | wmmse | method1 | method2 (the last three through ``ris_thz.beamforming.solve``);
+            rzf | mrt | wmmse | method1 | method2 (the last three through ``ris_thz.beamforming.solve``) |
+            wmmse<T> (T unrolled WMMSE steps from RZF, differentiable: the sumrate learner's precoder);
             ``auto`` -- zf_wf when K <= M, else rzf.
         init: initial action a^(0) at reset (IV.C): random | method1 (SVD null space, K <= M) | method2
             (max-min SINR).

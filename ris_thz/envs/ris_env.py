@@ -50,7 +50,7 @@ from ..channel.random import real_dtype
 from ..system import cascaded_channel, hop_factors, normalize_power, project_unit_modulus, throughput_bps, user_rates
 from .config import EnvConfig, resolve_auto
 from .layout import features_to_complex
-from .solvers import initial_action, precoder_for_phases
+from .solvers import initial_action, precoder_for_phases, unrolled_iterations
 
 Tensor = torch.Tensor
 
@@ -104,7 +104,7 @@ def validate_env_config(cfg: EnvConfig, *, antennas: int, users: int, num_hops: 
         ("layout", cfg.layout, LAYOUTS), ("dtype", cfg.dtype, DTYPES),
         ("reward_baseline", cfg.reward_baseline, REWARD_BASELINES),
     ):
-        if value not in allowed:
+        if value not in allowed and not (key == "phases_precoder" and unrolled_iterations(value) is not None):
             raise ValueError(f"env.{key}: expected one of {list(allowed)}, got {value!r}")
     if int(cfg.episode_steps) < 1:
         raise ValueError(f"env.episode_steps: must be >= 1, got {cfg.episode_steps}")

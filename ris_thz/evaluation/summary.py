@@ -18,26 +18,28 @@ from ..channel import Channels, make_generator
 from .schemes import run_schemes, scheme_rows, summarize
 
 
-def random_search(channels: Channels, tries: int, *, power: float, seed: int) -> tuple[torch.Tensor, float]:
-    """(best sum rate [B] over ``tries`` random phase draws, ms per channel): ``solve("random", tries=T)``."""
+def random_search(channels: Channels, tries: int, *, power: float, seed: int, precoder: str = "auto"
+                  ) -> tuple[torch.Tensor, float]:
+    """(best sum rate [B] over ``tries`` random phase draws, ms per channel): ``solve("random", tries=T)``,
+    each draw with ``precoder`` (the learner's own, so that only the phases differ)."""
     from ..beamforming import solve
 
     t0 = time.perf_counter()
     rate = solve("random", channels, power=power, generator=make_generator(seed, channels.device),
-                 tries=int(tries)).sum_rate.double().cpu()
+                 tries=int(tries), precoder=precoder).sum_rate.double().cpu()
     return rate, 1e3 * (time.perf_counter() - t0) / channels.batch_size
 
 
 def policy_summary(*, label: str, mode: str, channels: Channels, seed: int, power: float, bandwidth_hz: float,
                    schemes: Sequence[str], policy_rate: torch.Tensor, policy_ms: float, single_rate: torch.Tensor,
-                   tries: int, refine_steps: int) -> dict[str, Any]:
+                   tries: int, refine_steps: int, precoder: str = "auto") -> dict[str, Any]:
     """The learner's result ``policy_rate`` [B] (best-of-T or single action, as its mode defines) and its
     ``single_rate`` [B] (one deterministic action) beside ``schemes`` and random search with ``tries`` draws
-    (the same number of evaluated actions) on ``channels`` (seed ``seed``)."""
+    (the same number of evaluated actions, each with the learner's ``precoder``) on ``channels`` (seed ``seed``)."""
     skipped: dict[str, str] = {}
     rows = run_schemes(channels, list(schemes), power=power, bandwidth_hz=bandwidth_hz, seed=seed, skipped=skipped)
     if channels.num_hops > 0 and tries > 0:
-        rs, ms_rs = random_search(channels, tries, power=power, seed=seed + 1)
+        rs, ms_rs = random_search(channels, tries, power=power, seed=seed + 1, precoder=precoder)
         rows += scheme_rows(f"random_search_{tries}", rs, bandwidth_hz=bandwidth_hz, solve_time_ms=ms_rs)
     rows += scheme_rows(label, policy_rate, bandwidth_hz=bandwidth_hz, solve_time_ms=policy_ms)
     table = {s["scheme"]: {k: v for k, v in s.items() if k not in ("scheme", "distance_m")} for s in summarize(rows)}
@@ -57,7 +59,7 @@ def policy_summary(*, label: str, mode: str, channels: Channels, seed: int, powe
     # phase draw with the same closed-form precoder.
     entry: dict[str, Any] = {"mean_sum_rate": float(single_rate.double().mean())}
     if channels.num_hops > 0:
-        rs1, _ = random_search(channels, 1, power=power, seed=seed + 2)
+        rs1, _ = random_search(channels, 1, power=power, seed=seed + 2, precoder=precoder)
         entry["random_phases_mean_sum_rate"] = float(rs1.double().mean())
     if classical:
         entry["ratio_to"] = ratios(entry["mean_sum_rate"], classical)

@@ -5,6 +5,7 @@ Built-in agents: ``ddpg`` (:mod:`.ddpg`), ``sumrate`` (:mod:`.sumrate`, critic-f
 """
 
 from . import ddpg  # noqa: F401  (registers "ddpg")
+from . import td3  # noqa: F401  (registers "td3")
 from . import sumrate  # noqa: F401  (registers "sumrate")
 from .policy import evaluate_policy, load_policy
 from .registry import AgentSpec, available_agents, get_agent, register_agent

@@ -15,7 +15,6 @@ from torchrl.data import LazyTensorStorage, TensorDictReplayBuffer
 
 from ..agents.config import DDPGConfig
 from ..agents.ddpg import make_agent
-from ..agents.networks import fit_whitening
 from ..system import throughput_bps
 from .registry import AgentSpec, register_agent
 from .state import TrainContext
@@ -30,7 +29,7 @@ def build_ddpg(env, cfg, device: torch.device):
     obs_dim = int(env.observation_spec["observation"].shape[-1])
     action_dim = int(env.action_spec.shape[-1])
     return make_agent(obs_dim, action_dim, OmegaConf.to_object(cfg.agent), OmegaConf.to_object(cfg.network),
-                      num_envs=int(env.batch_size[0]), device=device)
+                      num_envs=int(env.batch_size[0]), device=device, env=env)
 
 
 def make_replay_buffer(cfg, device: torch.device) -> TensorDictReplayBuffer:
@@ -76,8 +75,9 @@ def train_ddpg(ctx: TrainContext) -> dict:
             state.best.update(nxt)
             agent.exploration.step(1)
             if not state.whitened:
-                fit_whitening(agent.actor, agent.critic, data.get("observation"))
+                agent.fit_whitening(data.get("observation"))
                 state.whitened = True
+            data = agent.on_collected(data)  # feasible_actions: projected actions; exact: the current channels
             replay.extend(data.select(*REPLAY_KEYS).detach())
             if state.frames >= random_frames and len(replay) >= int(cfg.agent.batch_size):
                 agent.train(True)

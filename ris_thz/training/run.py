@@ -116,7 +116,18 @@ def evaluate_run(cfg: DictConfig, out: Path, label: str, eval_set, eval_seed: in
     single = evaluate_policy(out, eval_set, refine_steps=1, device=device, noise_sigma=0.0)[0]
     return policy_summary(label=label, mode=cfg.mode, channels=eval_set, seed=eval_seed, power=tx_power_w(scenario),
                           bandwidth_hz=float(scenario.bandwidth_hz), schemes=list(cfg.eval_schemes or []),
-                          policy_rate=rate, policy_ms=ms, single_rate=single, tries=int(tries), refine_steps=steps)
+                          policy_rate=rate, policy_ms=ms, single_rate=single, tries=int(tries), refine_steps=steps,
+                          precoder=search_precoder(cfg))
+
+
+def search_precoder(cfg: DictConfig) -> str:
+    """The precoder random search pairs with its phases: the learner's own in phases mode (closed forms and
+    wmmse<T>), else the closed-form default."""
+    name = str(cfg.env.phases_precoder)
+    if cfg.env.action_mode == "phases" and (name in ("zf_wf", "zf", "rzf", "mrt", "wmmse") or
+                                            (name.startswith("wmmse") and name[5:].isdigit())):
+        return name
+    return "auto"
 
 
 def train_summary(stats: dict, state: RunState, learner, num_envs: int) -> dict:

@@ -1,0 +1,355 @@
+"""Permutation-equivariant learned beamformer (a GNN over users and RISs), trained on the exact sum rate.
+
+After Jiang, Cheng, Yu, "Learning to reflect and to beamform for intelligent reflecting surface with implicit
+channel estimation" (IEEE JSAC 2021): one node per user k and one node per RIS i.
+
+* User features, per hop i: the cascaded factor G_k^(i) = diag(l_k^(i)) R_i [N_i, M] with every other hop at
+  theta = 1 (:func:`ris_thz.system.hop_factors`; for I = 1 this is Jiang's G_k = diag(g_k) H_1), flattened,
+  plus the direct link w_k. Everything is scaled by sqrt(P_t) / sigma_n (the SNR scale of
+  :func:`ris_thz.beamforming.base.normalise`) and by one scalar per input group fitted once on the first
+  training batch (buffers, part of ``state_dict``): THz entries are ~1e-6.
+* RIS node i starts from the mean of the user embeddings. Each layer: user k <- phi_u(x_k, mean_{j != k}
+  psi_u(x_j), x_R1..x_RI); RIS i <- phi_Ri(x_Ri, max_k psi_Ri(x_k)).
+* Phase heads, per RIS i (theta_i before the env's |theta| = 1 projection):
+  ``linear`` -- Linear(x_Ri) -> 2 N_i reals (Jiang's head);
+  ``beam``   -- sum_k a_k conj(G_k^(i) v_k^(i)) / rms, with a BS beam v_k^(i) = Linear(x_k) (M complex) and user
+  weights a = softmax_k(Linear(x_k)): the single-user optimum "focus RIS i on user k for BS beam v_k" is one
+  point of this family, and the head is invariant to a permutation of the users for any K;
+  ``both`` (default) -- their sum.
+* F head (``env.action_mode=full`` only): f_k = Linear(x_k) (M complex, shared across users), the env
+  normalises tr(F F^H) = P_t. Permuting the users permutes the columns of F.
+
+All weights are shared across users, so a policy built at K = 4 runs at K = 6. N_i, M and I are fixed at
+construction (read from the env). :class:`FlatMLPPolicy` is the non-equivariant baseline on the same
+features (concatenated over users; fixed K).
+
+The modules read the raw channel keys ``("channels", "H_i" | "g" | "w" | "noise_power")`` of an env built
+with ``env.keep_state=true`` and write ``"action"`` [B, D_a] in the env's layout (``env.layout``).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass
+
+import torch
+from tensordict.nn import TensorDictModule
+from torch import nn
+
+from ..envs.layout import complex_to_features
+from ..system import cascaded_channel, hop_factors, project_unit_modulus
+
+Tensor = torch.Tensor
+
+PHASE_HEADS = ("linear", "beam", "both")
+
+
+@dataclass
+class GNNConfig:
+    """Learned-beamformer hyper-parameters (plain dataclass; ``make_gnn_actor`` also takes a dict).
+
+    Attributes:
+        arch: ``gnn`` (equivariant, any K) | ``mlp`` (flat features of all users, fixed K).
+        hidden: width of every embedding / hidden layer.
+        layers: message-passing layers (``gnn``) or hidden layers (``mlp``).
+        phase_head: linear | beam | both (module doc).
+        activation: relu | elu | tanh.
+        layer_norm: LayerNorm after every update (stabilises the unnormalised-input start).
+        refine_steps: unrolled phase-alignment steps after the heads (``gnn`` only, 0 = pure one-pass network):
+            per step and hop i, with the user weights a = softmax_k(Linear(x_k)) of the network,
+            theta_i <- Proj_1(sum_k a_k conj(G_k^(i) conj(h_k)) / rms_k + softplus(gamma) theta_i), G_k^(i) at the
+            current phases of the other hops and h_k the current composite channel (the MRT beam of user k):
+            an alternating "align RIS i to user k's MRT beam" step, weighted by the learned user selection.
+        user_chains: ``gnn`` with ``refine_steps`` > 0 only; 0 = off. Otherwise, before the network, run that many
+            single-user alignment rounds per user from theta = 1 (no gradient; K chains batched), append
+            log(1 + ||h_k||^2 sigma^-2 P) of user k's focused channel to its node input, and add the chains'
+            phases mixed by the learned selection, sum_k a_k theta_k^(i), to the heads' theta_i. This gives the
+            selection the information "how strong would user k be if the RIS chain focused on it", which the
+            theta = 1 features of a multi-hop chain do not carry.
+    """
+
+    arch: str = "gnn"
+    hidden: int = 256
+    layers: int = 2
+    phase_head: str = "both"
+    activation: str = "relu"
+    layer_norm: bool = True
+    refine_steps: int = 0
+    user_chains: int = 0
+
+
+_ACT = {"relu": nn.ReLU, "elu": nn.ELU, "tanh": nn.Tanh}
+
+
+def _as_config(cfg) -> GNNConfig:
+    if cfg is None:
+        return GNNConfig()
+    if isinstance(cfg, GNNConfig):
+        return cfg
+    if dataclasses.is_dataclass(cfg):
+        cfg = dataclasses.asdict(cfg)
+    known = {f.name for f in dataclasses.fields(GNNConfig)}
+    data = dict(cfg)
+    unknown = sorted(set(data) - known)
+    if unknown:
+        raise ValueError(f"gnn config: unknown key(s) {unknown}; known: {sorted(known)}")
+    out = GNNConfig(**data)
+    if out.arch not in ("gnn", "mlp"):
+        raise ValueError(f"gnn config arch: expected 'gnn' or 'mlp', got {out.arch!r}")
+    if out.phase_head not in PHASE_HEADS:
+        raise ValueError(f"gnn config phase_head: expected one of {list(PHASE_HEADS)}, got {out.phase_head!r}")
+    if out.activation not in _ACT:
+        raise ValueError(f"gnn config activation: expected one of {sorted(_ACT)}, got {out.activation!r}")
+    if out.arch == "mlp" and (int(out.refine_steps) or int(out.user_chains)):
+        raise ValueError("gnn config: refine_steps / user_chains need arch='gnn' (they use the user selection)")
+    if int(out.refine_steps) < 0 or int(out.user_chains) < 0:
+        raise ValueError(f"gnn config: refine_steps and user_chains must be >= 0, got {out.refine_steps}, "
+                         f"{out.user_chains}")
+    if int(out.hidden) < 1 or int(out.layers) < 1:
+        raise ValueError(f"gnn config: hidden and layers must be >= 1, got {out.hidden}, {out.layers}")
+    return out
+
+
+def _mlp(in_dim: int, out_dim: int, act: type[nn.Module], layer_norm: bool) -> nn.Sequential:
+    layers: list[nn.Module] = [nn.Linear(in_dim, out_dim), act()]
+    if layer_norm:
+        layers.append(nn.LayerNorm(out_dim))
+    return nn.Sequential(*layers)
+
+
+# ---- features ----------------------------------------------------------------------------------------------
+def read_channels(td, num_hops: int) -> tuple[list[Tensor], Tensor | None, Tensor, Tensor]:
+    """(H [I complex], g, w, noise [B]) from the raw ``("channels", ...)`` real views of a tensordict."""
+    c = lambda key: torch.view_as_complex(td.get(("channels", key)).contiguous())  # noqa: E731
+    H = [c(f"H_{i + 1}") for i in range(num_hops)]
+    g = c("g") if num_hops else None
+    return H, g, c("w"), td.get(("channels", "noise_power"))
+
+
+def user_factors(H: list[Tensor], g: Tensor, phases: list[Tensor] | None = None) -> list[Tensor]:
+    """Per hop i the user-side cascaded factors G_k^(i) = diag(l_k^(i)) R_i [B, K, N_i, M] (other hops at
+    ``phases``, default theta = 1): h_k^T = theta_i^T G_k^(i) + (terms without theta_i)."""
+    if phases is None:
+        phases = [torch.ones(h.shape[0], h.shape[1], dtype=h.dtype, device=h.device) for h in H]
+    return [hop_user_factor(H, g, phases, i) for i in range(len(H))]
+
+
+def hop_user_factor(H: list[Tensor], g: Tensor, phases: list[Tensor], hop: int) -> Tensor:
+    """G_k^(i) of one hop (0-based ``hop``) at ``phases`` for the other hops: [B, K, N_i, M]."""
+    R, L = hop_factors(H, g, phases, hop)
+    return L.unsqueeze(-1) * R.unsqueeze(-3)
+
+
+class _Features(nn.Module):
+    """SNR-scaled, fitted-scale user features [B, K, D] (+ the complex factors the beam head needs)."""
+
+    def __init__(self, num_hops: int, power: float):
+        super().__init__()
+        self.I, self.power = int(num_hops), float(power)
+        self.register_buffer("scale", torch.ones(num_hops + 1))  # one scalar per hop factor + one for w
+        self.register_buffer("fitted", torch.zeros((), dtype=torch.bool))
+
+    def forward(self, td) -> tuple[Tensor, list[Tensor]]:
+        H, g, w, noise = read_channels(td, self.I)
+        snr = (self.power / noise.to(w.real.dtype)).sqrt().reshape(-1, 1, 1)  # [B, 1, 1]
+        G = [f * snr.unsqueeze(-1).to(f.dtype) for f in user_factors(H, g)] if self.I else []
+        wn = w * snr.to(w.dtype)
+        if not bool(self.fitted) and self.training:
+            with torch.no_grad():
+                rms = [f.abs().square().mean().sqrt() for f in G] + [wn.abs().square().mean().sqrt()]
+                rms = torch.stack(rms).to(self.scale)
+                self.scale.copy_(torch.where(rms > 0, 1.0 / rms, torch.ones_like(rms)))
+                self.fitted.fill_(True)
+        s = self.scale.to(w.real.dtype)
+        Gs = [f * s[i] for i, f in enumerate(G)]
+        B, K = w.shape[:2]
+        parts = [torch.view_as_real(f).reshape(B, K, -1) for f in Gs] + [torch.view_as_real(wn * s[-1]).reshape(B, K, -1)]
+        return torch.cat(parts, -1).float(), Gs
+
+
+def _complex_out(x: Tensor) -> Tensor:
+    """[..., 2n] reals ([Re, Im] halves) -> complex [..., n]."""
+    n = x.shape[-1] // 2
+    return torch.complex(x[..., :n], x[..., n:])
+
+
+def _beam_phases_weighted(G: Tensor, v: Tensor, a: Tensor) -> Tensor:
+    """sum_k a_k conj(G_k v_k) / rms_k: [B, N] complex (G [B, K, N, M], v [B, K, M], a [B, K] real)."""
+    t = (G @ v.to(G.dtype).unsqueeze(-1)).squeeze(-1)  # [B, K, N] = G_k v_k
+    rms = t.abs().square().mean(-1, keepdim=True).sqrt()
+    t = t / rms.clamp_min(torch.finfo(rms.dtype).tiny)
+    return (a.to(t.dtype).unsqueeze(-1) * t.conj()).sum(-2)
+
+
+def _beam_phases(G: Tensor, v: Tensor, score: Tensor) -> Tensor:
+    """sum_k softmax(score)_k conj(G_k v_k) / rms_k: [B, N] complex (G [B, K, N, M], v [B, K, M])."""
+    return _beam_phases_weighted(G, v, torch.softmax(score, dim=-1))
+
+
+class GNNPolicy(nn.Module):
+    """Equivariant user/RIS graph network (module doc). forward(td) -> action [B, D_a]."""
+
+    def __init__(self, M: int, Ns: list[int], *, power: float, full: bool, layout: str, cfg: GNNConfig):
+        super().__init__()
+        self.M, self.Ns, self.I, self.full, self.layout, self.cfg = M, list(Ns), len(Ns), bool(full), layout, cfg
+        act, h, ln = _ACT[cfg.activation], int(cfg.hidden), bool(cfg.layer_norm)
+        self.features = _Features(self.I, power)
+        self.user_chains = int(cfg.user_chains)
+        if self.user_chains and not int(cfg.refine_steps):
+            raise ValueError("gnn config user_chains: needs refine_steps >= 1 (the chains are mixed by the selection)")
+        in_dim = 2 * M * sum(self.Ns) + 2 * M + (1 if self.user_chains else 0)
+        self.encode = _mlp(in_dim, h, act, ln)
+        self.user_msg = nn.ModuleList(_mlp(h, h, act, False) for _ in range(cfg.layers))
+        self.user_upd = nn.ModuleList(_mlp((2 + self.I) * h, h, act, ln) for _ in range(cfg.layers))
+        self.ris_msg = nn.ModuleList(nn.ModuleList(_mlp(h, h, act, False) for _ in range(self.I))
+                                     for _ in range(cfg.layers))
+        self.ris_upd = nn.ModuleList(nn.ModuleList(_mlp(2 * h, h, act, ln) for _ in range(self.I))
+                                     for _ in range(cfg.layers))
+        head = cfg.phase_head
+        self.lin_heads = nn.ModuleList(nn.Linear(h, 2 * n) for n in self.Ns) if head in ("linear", "both") else None
+        if head in ("beam", "both"):
+            self.beam_heads = nn.ModuleList(nn.Linear(h, 2 * M + 1) for _ in self.Ns)
+        else:
+            self.beam_heads = None
+        self.F_head = nn.Linear(h, 2 * M) if self.full else None
+        self.refine_steps = int(cfg.refine_steps)
+        if self.refine_steps:
+            self.select = nn.Linear(h, 1)
+            self.keep = nn.Parameter(torch.zeros(self.refine_steps))  # softplus(gamma_s): weight of theta_prev
+
+    def forward(self, td) -> Tensor:
+        x_in, G = self.features(td)
+        if self.refine_steps or self.user_chains:
+            H, g, w, noise = read_channels(td, self.I)
+            snr = (self.features.power / noise.to(w.real.dtype)).sqrt().reshape(-1, 1, 1).to(w.dtype)
+            g, w = g * snr, w * snr  # h_eff in units of sigma_n / sqrt(P_t): O(1) entries
+        if self.user_chains:
+            chain_theta, chain_gain = _user_chains(H, g, w, self.user_chains)
+            x_in = torch.cat([x_in, torch.log1p(chain_gain).unsqueeze(-1).to(x_in.dtype)], -1)
+        x = self.encode(x_in)  # [B, K, h]
+        K = x.shape[-2]
+        r = [x.mean(-2) for _ in range(self.I)]  # RIS nodes [B, h]
+        for l in range(self.cfg.layers):
+            m = self.user_msg[l](x)
+            others = (m.sum(-2, keepdim=True) - m) / max(K - 1, 1)  # mean over the other users
+            x_new = self.user_upd[l](torch.cat([x, others] + [ri.unsqueeze(-2).expand_as(x) for ri in r], -1))
+            r = [self.ris_upd[l][i](torch.cat([ri, self.ris_msg[l][i](x).max(-2).values], -1))
+                 for i, ri in enumerate(r)]
+            x = x_new
+        parts = []
+        if self.full:
+            F = _complex_out(self.F_head(x)).transpose(-2, -1)  # [B, M, K]
+            parts.append(complex_to_features(F, 2, self.layout))
+        thetas = []
+        for i in range(self.I):
+            theta = 0
+            if self.lin_heads is not None:
+                theta = theta + _complex_out(self.lin_heads[i](r[i]))
+            if self.beam_heads is not None:
+                out = self.beam_heads[i](x)
+                theta = theta + _beam_phases(G[i], _complex_out(out[..., :-1]), out[..., -1])
+            thetas.append(theta)
+        if self.refine_steps:
+            score = self.select(x).squeeze(-1)
+            if self.user_chains:
+                a = torch.softmax(score, -1).to(w.dtype).unsqueeze(-1)
+                thetas = [t + (a * c).sum(-2) for t, c in zip(thetas, chain_theta)]
+            thetas = self._refine(H, g, w, thetas, score)
+        parts += [complex_to_features(t, 1, self.layout) for t in thetas]
+        return torch.cat(parts, -1)
+
+    def _refine(self, H, g, w, thetas, score):
+        """Unrolled alignment steps (``refine_steps``, see :class:`GNNConfig`)."""
+        a = torch.softmax(score, -1)
+        theta = [project_unit_modulus(t.to(w.dtype)) for t in thetas]
+        keep = nn.functional.softplus(self.keep)
+        for s in range(self.refine_steps):
+            for i in range(self.I):
+                Gi = hop_user_factor(H, g, theta, i)  # [B, K, N_i, M] at the current other-hop phases
+                h = cascaded_channel(H, g, w, theta)  # [B, K, M]
+                new = _beam_phases_weighted(Gi, h.conj(), a)
+                theta[i] = project_unit_modulus(new + keep[s].to(new.real.dtype) * theta[i])
+        return theta
+
+
+@torch.no_grad()
+def _user_chains(H, g, w, steps: int) -> tuple[list[Tensor], Tensor]:
+    """Per user k, ``steps`` rounds of single-user alignment from theta = 1 (all users batched as B * K
+    chains): phases [I tensors [B, K, N_i]] and the focused gain ||h_k||^2 [B, K] (channels as given)."""
+    B, K, M = w.shape
+    Hr = [h.repeat_interleave(K, 0) for h in H]
+    gr, wr = g.reshape(B * K, 1, -1), w.reshape(B * K, 1, M)
+    theta = [torch.ones(B * K, h.shape[1], dtype=w.dtype, device=w.device) for h in H]
+    for _ in range(int(steps)):
+        for i in range(len(H)):
+            G = hop_user_factor(Hr, gr, theta, i)[:, 0]  # [BK, N_i, M]
+            v = cascaded_channel(Hr, gr, wr, theta)[:, 0].conj()
+            theta[i] = project_unit_modulus((G @ v.unsqueeze(-1)).squeeze(-1).conj())
+    gain = cascaded_channel(Hr, gr, wr, theta)[:, 0].abs().square().sum(-1).reshape(B, K)
+    return [t.reshape(B, K, -1) for t in theta], gain
+
+
+class FlatMLPPolicy(nn.Module):
+    """Non-equivariant baseline: the same user features concatenated over the K users -> MLP -> action."""
+
+    def __init__(self, M: int, K: int, Ns: list[int], *, power: float, full: bool, layout: str, cfg: GNNConfig):
+        super().__init__()
+        self.M, self.K, self.Ns, self.full, self.layout = M, K, list(Ns), bool(full), layout
+        act, h = _ACT[cfg.activation], int(cfg.hidden)
+        self.features = _Features(len(Ns), power)
+        dims = [K * (2 * M * sum(self.Ns) + 2 * M)] + [h] * int(cfg.layers)
+        body: list[nn.Module] = []
+        for a, b in zip(dims[:-1], dims[1:]):
+            body += [nn.Linear(a, b), act()] + ([nn.LayerNorm(b)] if cfg.layer_norm else [])
+        self.body = nn.Sequential(*body)
+        self.out = nn.Linear(h, (2 * M * K if full else 0) + 2 * sum(self.Ns))
+
+    def forward(self, td) -> Tensor:
+        x, _ = self.features(td)
+        y = self.out(self.body(x.reshape(x.shape[0], -1)))
+        parts, off = [], 0
+        shapes = ([(self.M, self.K)] if self.full else []) + [(n,) for n in self.Ns]
+        for shape in shapes:  # [Re, Im] halves per block -> the env's layout
+            n = 2 * int(torch.tensor(shape).prod())
+            parts.append(complex_to_features(_complex_out(y[..., off:off + n]).reshape(-1, *shape), len(shape),
+                                             self.layout))
+            off += n
+        return torch.cat(parts, -1)
+
+
+def make_gnn_actor(env, cfg=None) -> TensorDictModule:
+    """A TensorDictModule ``channels -> "action"`` for ``env`` (RISEnv or TransformedEnv built with
+    ``env.keep_state=true``): M, K, N_i, I, action mode, layout and P_t are read from the env; ``cfg`` is a
+    :class:`GNNConfig`, a dict or None (defaults)."""
+    base = getattr(env, "base_env", env)
+    cfg = _as_config(cfg)
+    if base.I == 0:
+        raise ValueError("make_gnn_actor: needs at least one RIS (scenario.num_hops >= 1)")
+    kw = dict(power=base.power, full=base.full, layout=base.cfg.layout, cfg=cfg)
+    if cfg.arch == "gnn":
+        net = GNNPolicy(base.M, list(base.Ns), **kw)
+    else:
+        net = FlatMLPPolicy(base.M, base.K, list(base.Ns), **kw)
+    in_keys = [("channels", f"H_{i + 1}") for i in range(base.I)] + [("channels", "g"), ("channels", "w"),
+                                                                      ("channels", "noise_power")]
+    return TensorDictModule(_TDWrapper(net), in_keys=in_keys, out_keys=["action"])
+
+
+class _TDWrapper(nn.Module):
+    """Adapts ``net(td)`` to TensorDictModule's positional in_keys."""
+
+    def __init__(self, net: nn.Module):
+        super().__init__()
+        self.net = net
+        self.I = net.features.I
+
+    def forward(self, *tensors: Tensor) -> Tensor:
+        from tensordict import TensorDict
+
+        keys = [f"H_{i + 1}" for i in range(self.I)] + ["g", "w", "noise_power"]
+        td = TensorDict({("channels", k): t for k, t in zip(keys, tensors)}, batch_size=tensors[-1].shape[:1])
+        return self.net(td)
+
+
+__all__ = ["FlatMLPPolicy", "GNNConfig", "GNNPolicy", "PHASE_HEADS", "hop_user_factor", "make_gnn_actor",
+           "read_channels", "user_factors"]
