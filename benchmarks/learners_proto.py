@@ -195,7 +195,8 @@ def main(argv=None) -> None:
     base = baselines(channels, power, args.baseline_cache.format(setting=args.setting) or None)
     ao_ref = base["ao defaults"]["rate"]
     for k, v in base.items():
-        print(f"  {k:<46} {v['mean']:7.3f}  ({v['mean'] / ao_ref.mean().item():6.1%} of AO)  {v['ms_per_channel']:8.2f} ms/ch")
+        ratio = v["mean"] / ao_ref.mean().item()
+        print(f"  {k:<46} {v['mean']:7.3f}  ({ratio:6.1%} of AO)  {v['ms_per_channel']:8.2f} ms/ch")
     results = {"setting": args.setting, "baselines": {k: {kk: vv for kk, vv in v.items() if kk != "rate"}
                                                       for k, v in base.items()}, "learned": {}}
     for name in args.variants.split(","):
@@ -203,8 +204,8 @@ def main(argv=None) -> None:
         net = dict(net, hidden=args.hidden, layers=args.layers)
         if args.refine is not None and net["arch"] == "gnn":
             net["refine_steps"] = args.refine
-        print(f"-- {name}: {net}, precoder {precoder}, {args.steps} steps x {args.batch}, lr {args.lr}, seed {args.seed}",
-              flush=True)
+        print(f"-- {name}: {net}, precoder {precoder}, {args.steps} steps x {args.batch}, lr {args.lr}, "
+              f"seed {args.seed}", flush=True)
         actor, wall, log = train_policy(cfg, net, steps=args.steps, batch=args.batch, lr=args.lr, precoder=precoder,
                                         seed=args.seed, time_limit_s=args.time_limit)
         ev = evaluate_policy(cfg, actor, channels, power, precoder, ao_ref=ao_ref)

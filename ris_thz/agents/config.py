@@ -124,7 +124,8 @@ AgentConfig = DDPGConfig  # the default agent
 @dataclass
 class TD3Config(DDPGConfig):
     """TD3 (Fujimoto et al. 2018) on top of the DDPG fields: twin critics, target policy smoothing and
-    delayed actor / target updates (TorchRL ``TD3Loss``; the delay is applied in the training loop)."""
+    delayed actor / target updates (TorchRL ``TD3Loss``; the delay is applied in the training loop).
+    ``target_update_interval`` is not used: the targets move with every (delayed) actor step."""
 
     algorithm: str = "td3"
     num_qvalue_nets: int = 2  # passed explicitly (some TorchRL docs state another default)

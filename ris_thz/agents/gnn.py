@@ -62,8 +62,9 @@ class GNNConfig:
             an alternating "align RIS i to user k's MRT beam" step, weighted by the learned user selection.
         user_chains: ``gnn`` with ``refine_steps`` > 0 only; 0 = off. Otherwise, before the network, run that many
             single-user alignment rounds per user from theta = 1 (no gradient; K chains batched), append
-            log(1 + ||h_k||^2 sigma^-2 P) of user k's focused channel to its node input, and add the chains'
-            phases mixed by the learned selection, sum_k a_k theta_k^(i), to the heads' theta_i. This gives the
+            log(1 + ||h_k||^2 sigma^-2 P) of user k's focused channel to its node input and (times a learned
+            beta, initially 10) to its selection score, and add the chains' phases mixed by the learned
+            selection, sum_k a_k theta_k^(i), to the heads' theta_i. This gives the
             selection the information "how strong would user k be if the RIS chain focused on it", which the
             theta = 1 features of a multi-hop chain do not carry.
     """
@@ -163,7 +164,8 @@ class _Features(nn.Module):
         s = self.scale.to(w.real.dtype)
         Gs = [f * s[i] for i, f in enumerate(G)]
         B, K = w.shape[:2]
-        parts = [torch.view_as_real(f).reshape(B, K, -1) for f in Gs] + [torch.view_as_real(wn * s[-1]).reshape(B, K, -1)]
+        parts = [torch.view_as_real(f).reshape(B, K, -1) for f in Gs]
+        parts.append(torch.view_as_real(wn * s[-1]).reshape(B, K, -1))
         return torch.cat(parts, -1).float(), Gs
 
 
@@ -216,6 +218,8 @@ class GNNPolicy(nn.Module):
         if self.refine_steps:
             self.select = nn.Linear(h, 1)
             self.keep = nn.Parameter(torch.zeros(self.refine_steps))  # softplus(gamma_s): weight of theta_prev
+        if self.user_chains:  # selection skip: score_k += beta log(1 + gain_k), i.e. start near "argmax gain"
+            self.gain_beta = nn.Parameter(torch.tensor(10.0))
 
     def forward(self, td) -> Tensor:
         x_in, G = self.features(td)
@@ -252,6 +256,7 @@ class GNNPolicy(nn.Module):
         if self.refine_steps:
             score = self.select(x).squeeze(-1)
             if self.user_chains:
+                score = score + self.gain_beta * torch.log1p(chain_gain).to(score.dtype)
                 a = torch.softmax(score, -1).to(w.dtype).unsqueeze(-1)
                 thetas = [t + (a * c).sum(-2) for t, c in zip(thetas, chain_theta)]
             thetas = self._refine(H, g, w, thetas, score)

@@ -32,10 +32,14 @@ def load_policy(checkpoint_path_or_run_dir: str | Path, channels: Channels, *, s
     steps = int(cfg.budget.eval_refine_steps if steps is None else steps)
     if steps < 1:
         raise ValueError(f"refine_steps: must be >= 1, got {steps}")
-    sizes = (cfg.scenario.antennas, cfg.scenario.users)
-    if (channels.num_antennas, channels.num_users) != tuple(sizes):
-        raise ValueError(f"channels: the policy was trained for antennas M={sizes[0]}, users K={sizes[1]}; "
-                         f"got M={channels.num_antennas}, K={channels.num_users}")
+    sc = cfg.scenario
+    trained = (int(sc.antennas), int(sc.users), int(sc.num_hops), [int(sc.ris_elements)] * int(sc.num_hops))
+    given = (channels.num_antennas, channels.num_users, channels.num_hops, list(channels.ris_elements))
+    if trained != given:
+        raise ValueError(f"channels: the policy was trained for antennas M={trained[0]}, users K={trained[1]}, "
+                         f"hop I={trained[2]}, ris_elements N_i={trained[3]}; got M={given[0]}, K={given[1]}, "
+                         f"I={given[2]}, N_i={given[3]} (pass the training run's hop / users / antennas / "
+                         "ris_elements)")
     env = policy_env(cfg, channels, steps=steps, device=device, stats=state.get("norm_stats"))
     learner = get_agent(cfg.agent.algorithm).build(env, cfg, torch.device(device))
     learner.load_state_dict(state["agent"])
