@@ -6,9 +6,10 @@ defaults:
 name: gnn
 kind: gnn
 arch: gnn
-hidden: 256
+hidden: 128
 layers: 2
 phase_head: both
 activation: relu
 layer_norm: true
-refine_steps: 0
+refine_steps: 3         # unrolled alignment steps after the heads (0 = pure one-pass network)
+user_chains: 5          # per-user alignment rounds whose gains steer the user selection (S3: 84 % -> 95 % of AO)

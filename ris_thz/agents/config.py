@@ -53,12 +53,13 @@ class GNNConfig:
     name: str = "gnn"
     kind: str = "gnn"
     arch: str = "gnn"  # gnn | mlp
-    hidden: int = 256
+    hidden: int = 128
     layers: int = 2
     phase_head: str = "both"  # linear | beam | both
     activation: str = "relu"
     layer_norm: bool = True
-    refine_steps: int = 0  # unrolled phase-alignment steps after the heads (0 = one pure forward pass)
+    refine_steps: int = 3  # unrolled phase-alignment steps after the heads (0 = one pure forward pass)
+    user_chains: int = 5  # alignment rounds per user before the network; their gains steer the user selection
 
 
 @dataclass
