@@ -95,14 +95,7 @@ def train_ddpg(ctx: TrainContext) -> dict:
                                            sigma=exploration_sigma(agent.exploration)))
             if episode_end:
                 episode_sum, episode_steps = 0.0, 0
-            if state.step % int(budget.checkpoint_interval) == 0:
-                ctx.save()
-            if bar is not None:
-                bar.update(1)
-                if state.step % 10 == 0:
-                    bar.set_postfix(avg_reward=f"{state.reward_sum / state.step:.3f}",
-                                    best=f"{float(state.best.sum_rate.mean()):.3f}")
-            if budget.max_seconds and time.perf_counter() - t_start > float(budget.max_seconds):
+            if end_of_step(ctx, bar, t_start):
                 break
     finally:
         collector.shutdown()
@@ -135,6 +128,20 @@ def metrics_row(ctx: TrainContext, reward: float, episode_average: float, losses
         "elapsed_s": elapsed, "env_steps_per_s": stats["train_steps"] / elapsed,
         "frames_per_s": stats["train_steps"] * B / elapsed, "updates_per_s": stats["train_updates"] / elapsed,
     }
+
+
+def end_of_step(ctx: TrainContext, bar, t_start: float) -> bool:
+    """Checkpoint every ``budget.checkpoint_interval`` steps, advance the progress bar; True once the run is past
+    ``budget.max_seconds`` (every trainer calls this after each step)."""
+    state, budget = ctx.state, ctx.cfg.budget
+    if state.step % int(budget.checkpoint_interval) == 0:
+        ctx.save()
+    if bar is not None:
+        bar.update(1)
+        if state.step % 10 == 0:
+            bar.set_postfix(avg_reward=f"{state.reward_sum / state.step:.3f}",
+                            best=f"{float(state.best.sum_rate.mean()):.3f}")
+    return bool(budget.max_seconds) and time.perf_counter() - t_start > float(budget.max_seconds)
 
 
 def exploration_sigma(module) -> float:

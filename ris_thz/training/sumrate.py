@@ -19,7 +19,7 @@ from ..agents.config import SumRateConfig
 from ..agents.exact import check_precoder_name, feasible_action
 from ..agents.networks import make_actor
 from ..system import user_rates
-from .ddpg import METRIC_FIELDS, metrics_row, progress_bar  # noqa: F401  (one metrics schema for every agent)
+from .ddpg import end_of_step, metrics_row, progress_bar  # one metrics schema and step epilogue for every agent
 from .registry import AgentSpec, register_agent
 from .state import TrainContext
 
@@ -137,14 +137,7 @@ def train_sumrate(ctx: TrainContext) -> dict:
                                            time.perf_counter() - t_start, stats))
             if episode_end:
                 episode_sum, episode_steps = 0.0, 0
-            if state.step % int(cfg.budget.checkpoint_interval) == 0:
-                ctx.save()
-            if bar is not None:
-                bar.update(1)
-                if state.step % 10 == 0:
-                    bar.set_postfix(avg_reward=f"{state.reward_sum / state.step:.3f}",
-                                    best=f"{float(state.best.sum_rate.mean()):.3f}")
-            if cfg.budget.max_seconds and time.perf_counter() - t_start > float(cfg.budget.max_seconds):
+            if end_of_step(ctx, bar, t_start):
                 break
     finally:
         learner.train(False)
