@@ -2,40 +2,25 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
-
 import pytest
 import torch
-from omegaconf import OmegaConf
 
 from ris_thz.agents.exact import (check_precoder_name, differentiable_precoder, feasible_action, feasible_sum_rate,
                                   sumrate_update)
 from ris_thz.beamforming.linear import rzf
 from ris_thz.beamforming.wmmse import wmmse
-from ris_thz.channel.config import ScenarioConfig
-from ris_thz.envs import EnvConfig, make_env
+from ris_thz.envs import make_env
 from ris_thz.system import cascaded_channel, normalize_power, project_unit_modulus, sum_rate
 
-
-@dataclass
-class _Top:
-    scenario: ScenarioConfig = field(default_factory=ScenarioConfig)
-    env: EnvConfig = field(default_factory=EnvConfig)
-    seed: int = 0
-    device: str = "cpu"
-    num_envs: int = 4
+from envcfg import env_cfg
 
 
 def make_cfg(*, hops=1, users=2, antennas=3, n=4, num_envs=3, seed=0, kind="iid", dtype="complex128", **env):
     env.setdefault("normalization", "none")
     env.setdefault("keep_state", True)
     env.setdefault("dtype", "float64" if dtype == "complex128" else "float32")
-    cfg = OmegaConf.structured(_Top)
-    cfg.scenario = OmegaConf.merge(cfg.scenario, dict(kind=kind, num_hops=hops, users=users, antennas=antennas,
-                                                      ris_elements=n, dtype=dtype))
-    cfg.env = OmegaConf.merge(cfg.env, env)
-    cfg.seed, cfg.num_envs = seed, num_envs
-    return cfg
+    return env_cfg(hops=hops, users=users, antennas=antennas, n=n, num_envs=num_envs, seed=seed, kind=kind,
+                   scenario=dict(dtype=dtype), **env)
 
 
 def _fd_check(env, precoder, seed=0, eps=1e-4):

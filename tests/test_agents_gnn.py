@@ -2,38 +2,23 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
-
 import pytest
 import torch
-from omegaconf import OmegaConf
 
 from ris_thz.agents.exact import feasible_sum_rate, sumrate_update
 from ris_thz.agents.gnn import GNNConfig, make_gnn_actor
 from ris_thz.beamforming import solve
 from ris_thz.channel import make_generator, sample_channels
-from ris_thz.channel.config import ScenarioConfig
-from ris_thz.envs import EnvConfig, make_env
+from ris_thz.envs import make_env
 
-
-@dataclass
-class _Top:
-    scenario: ScenarioConfig = field(default_factory=ScenarioConfig)
-    env: EnvConfig = field(default_factory=EnvConfig)
-    seed: int = 0
-    device: str = "cpu"
-    num_envs: int = 4
+from envcfg import env_cfg
 
 
 def make_cfg(*, hops=1, users=4, antennas=4, n=8, num_envs=5, seed=0, kind="iid", scenario=None, **env):
     env.setdefault("normalization", "none")
     env.setdefault("keep_state", True)
-    cfg = OmegaConf.structured(_Top)
-    cfg.scenario = OmegaConf.merge(cfg.scenario, dict(kind=kind, num_hops=hops, users=users, antennas=antennas,
-                                                      ris_elements=n, **(scenario or {})))
-    cfg.env = OmegaConf.merge(cfg.env, env)
-    cfg.seed, cfg.num_envs = seed, num_envs
-    return cfg
+    return env_cfg(hops=hops, users=users, antennas=antennas, n=n, num_envs=num_envs, seed=seed, kind=kind,
+                   scenario=scenario, **env)
 
 
 def _permute_users(td, perm):

@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
-
 import pytest
 import torch
 from omegaconf import OmegaConf
@@ -11,29 +9,16 @@ from tensordict import TensorDict
 from torchrl.envs.utils import check_env_specs
 
 from ris_thz.channel import sample_iid_channels
-from ris_thz.channel.config import ScenarioConfig
 from ris_thz.envs import ComplexSplit, EnvConfig, make_base_env, make_env
 from ris_thz.envs.transforms import FlatObservation, build_transforms, feature_keys
 
-
-@dataclass
-class _Top:
-    scenario: ScenarioConfig = field(default_factory=ScenarioConfig)
-    env: EnvConfig = field(default_factory=EnvConfig)
-    seed: int = 0
-    device: str = "cpu"
-    num_envs: int = 4
+from envcfg import env_cfg
 
 
 def make_cfg(*, hops=2, users=2, antennas=4, n=4, num_envs=4, seed=0, kind="iid", **env):
     env.setdefault("episode_steps", 5)
     env.setdefault("norm_samples", 64)
-    cfg = OmegaConf.structured(_Top)
-    cfg.scenario = OmegaConf.merge(cfg.scenario, dict(kind=kind, num_hops=hops, users=users, antennas=antennas,
-                                                      ris_elements=n))
-    cfg.env = OmegaConf.merge(cfg.env, env)
-    cfg.seed, cfg.num_envs = seed, num_envs
-    return cfg
+    return env_cfg(hops=hops, users=users, antennas=antennas, n=n, num_envs=num_envs, seed=seed, kind=kind, **env)
 
 
 def _blocks_decode(a, shapes):

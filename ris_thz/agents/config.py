@@ -47,19 +47,37 @@ NetworkConfig = MLPConfig  # the fully connected actor / critic of the paper
 class GNNConfig:
     """Permutation-equivariant policy (:mod:`ris_thz.agents.gnn`): K user nodes and one node per RIS, message
     passing over ``layers`` layers, phases from heads normalised to |theta| = 1; runs at any K, N_i and I.
-    Reads the raw channels (the env keeps its structured state). ``arch=mlp`` is the flat-feature baseline
-    (fixed K) with the same inputs and heads."""
+    Reads the raw channels (the env keeps its structured state). The defaults here are the pure one-pass
+    network; ``conf/network/gnn.yaml`` sets the measured best (width 128, refine_steps 3, user_chains 5).
+
+    Attributes:
+        arch: ``gnn`` (equivariant, any K) | ``mlp`` (flat features of all users, fixed K).
+        hidden: width of every embedding / hidden layer.
+        layers: message-passing layers (``gnn``) or hidden layers (``mlp``).
+        phase_head: linear | beam | both (module doc of :mod:`ris_thz.agents.gnn`).
+        activation: relu | elu | tanh.
+        layer_norm: LayerNorm after every update (stabilises the unnormalised-input start).
+        refine_steps: unrolled phase-alignment steps after the heads (``gnn`` only, 0 = pure one-pass network):
+            per step and hop i, with the user weights a = softmax_k(Linear(x_k)) of the network,
+            theta_i <- Proj_1(sum_k a_k conj(G_k^(i) conj(h_k)) / rms_k + softplus(gamma) theta_i), G_k^(i) at the
+            current phases of the other hops and h_k the current composite channel (the MRT beam of user k).
+        user_chains: ``gnn`` with ``refine_steps`` > 0 only; 0 = off. Otherwise, before the network, run that many
+            single-user alignment rounds per user from theta = 1 (no gradient; K chains batched), append
+            log(1 + ||h_k||^2 sigma^-2 P) of user k's focused channel to its node input and (times a learned
+            beta) to its selection score, and add the chains' phases mixed by the selection to the heads' theta_i:
+            the selection learns "how strong would user k be if the RIS chain focused on it".
+    """
 
     name: str = "gnn"
     kind: str = "gnn"
-    arch: str = "gnn"  # gnn | mlp
-    hidden: int = 128
+    arch: str = "gnn"
+    hidden: int = 256
     layers: int = 2
-    phase_head: str = "both"  # linear | beam | both
+    phase_head: str = "both"
     activation: str = "relu"
     layer_norm: bool = True
-    refine_steps: int = 3  # unrolled phase-alignment steps after the heads (0 = one pure forward pass)
-    user_chains: int = 5  # alignment rounds per user before the network; their gains steer the user selection
+    refine_steps: int = 0
+    user_chains: int = 0
 
 
 @dataclass

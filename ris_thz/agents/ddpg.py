@@ -21,12 +21,19 @@ from torchrl.data import Bounded
 from torchrl.modules import AdditiveGaussianModule, OrnsteinUhlenbeckProcessModule
 from torchrl.objectives import DDPGLoss, SoftUpdate
 
+from ..envs import unwrap
 from .config import DDPGConfig as AgentConfig
 from .config import MLPConfig as NetworkConfig
 from .networks import FeasibleProjection, fit_whitening, make_actor, make_critic
 
 LR_DECAY_MODES = ("per_step", "per_episode", "weight_decay", "inverse_time", "none")
 ACTOR_GRADIENTS = ("critic", "exact")
+
+
+def inverse_time_lr(mu0: float, decay: float, t: int, min_lr: float) -> float:
+    """mu_t = mu_0 / (1 + lambda t), floored at ``min_lr`` (the decay argument of the Keras / TensorFlow
+    optimisers of the paper's era)."""
+    return max(min_lr, mu0 / (1.0 + decay * t))
 
 
 class LRSchedule:
@@ -54,7 +61,7 @@ class LRSchedule:
     def _inverse_time(self) -> None:
         for opt, lr0 in zip(self.optimizers, self.initial):
             for group, mu0 in zip(opt.param_groups, lr0):
-                group["lr"] = max(self.min_lr, mu0 / (1.0 + self.decay * self.t))
+                group["lr"] = inverse_time_lr(mu0, self.decay, self.t, self.min_lr)
 
     def after_update(self) -> None:
         self.t += 1
@@ -133,7 +140,7 @@ class Agent:
             return None
         action = self.actor(TensorDict({"observation": current.get("observation")},
                                        batch_size=current.batch_size)).get("action")
-        rate = feasible_sum_rate(getattr(self.env, "base_env", self.env), action)
+        rate = feasible_sum_rate(self.env, action)
         return -rate[valid].mean()
 
     def _actor_has_batch_norm(self) -> bool:
@@ -222,7 +229,7 @@ def feasible_projection(agent_cfg: AgentConfig, env) -> FeasibleProjection | Non
         return None
     if env is None:
         raise ValueError("agent.feasible_actions=true: the agent needs the env (its action layout and sizes)")
-    base = getattr(env, "base_env", env)
+    base = unwrap(env)
     if base.cfg.residual:
         raise ValueError("agent.feasible_actions=true needs env.residual=false: a residual action is a correction "
                          "of the previous action, not a point of the feasible set")
@@ -256,31 +263,51 @@ def make_exploration(spec: Bounded, agent_cfg: AgentConfig, *, num_envs: int, de
     )
 
 
-def make_agent(obs_dim: int, action_dim: int, agent_cfg: AgentConfig, net_cfg: NetworkConfig,
-               *, num_envs: int, device: torch.device, env=None) -> Agent:
-    """Actor, critic, loss, target updater, exploration, optimisers and LR schedule on ``device``.
+@dataclass
+class Parts:
+    """What DDPG and TD3 share before their loss: actor (with the optional feasible projection), critic
+    template, exploration and the acting policy."""
 
-    ``env`` (the training env) is needed by ``agent.feasible_actions`` (layout, sizes) and
+    projection: FeasibleProjection | None
+    actor: TensorDictModule
+    critic: TensorDictModule
+    spec: Bounded  # the actor's box (exploration clipping; TD3's target policy smoothing)
+    exploration: torch.nn.Module
+    policy: TensorDictSequential
+
+
+def make_parts(obs_dim: int, action_dim: int, agent_cfg: AgentConfig, net_cfg: NetworkConfig, *, num_envs: int,
+               device: torch.device, env=None) -> Parts:
+    """``env`` (the training env) is needed by ``agent.feasible_actions`` (layout, sizes) and
     ``agent.actor_gradient=exact`` (the sum rate of its current channels)."""
-    validate_agent_config(agent_cfg)
     projection = feasible_projection(agent_cfg, env)
     _check_exact(agent_cfg, env)
     actor = make_actor(obs_dim, action_dim, net_cfg, projection=projection).to(device)
     critic = make_critic(obs_dim, action_dim, net_cfg).to(device)
-
     # The actor's reals live in [-1, 1] (tanh): noise is added there and clipped back into that box; the env's
     # projection turns any reals into a feasible (F, Phi).
     spec = exploration_spec(action_dim, net_cfg, device)
     exploration = make_exploration(spec, agent_cfg, num_envs=num_envs, device=device)
-    policy = TensorDictSequential(actor, exploration)
+    return Parts(projection, actor, critic, spec, exploration, TensorDictSequential(actor, exploration))
 
-    loss = DDPGLoss(actor, critic, loss_function="l2", delay_actor=True, delay_value=True)
+
+def assemble(cls: type[Agent], parts: Parts, loss, critic_params, agent_cfg: AgentConfig, env=None) -> Agent:
+    """``cls`` around ``loss`` (DDPGLoss or TD3Loss): TD(0) value estimator with gamma, one SoftUpdate(tau),
+    Adam for the actor and for ``critic_params``, the learning-rate schedule."""
     loss.make_value_estimator(gamma=agent_cfg.gamma)
     target_updater = SoftUpdate(loss, tau=agent_cfg.tau)
-
     wd = agent_cfg.lr_decay if agent_cfg.lr_decay_mode == "weight_decay" else 0.0
     optim_actor = torch.optim.Adam(_trainable(loss.actor_network_params), lr=agent_cfg.actor_lr, weight_decay=wd)
-    optim_critic = torch.optim.Adam(_trainable(loss.value_network_params), lr=agent_cfg.critic_lr, weight_decay=wd)
+    optim_critic = torch.optim.Adam(_trainable(critic_params), lr=agent_cfg.critic_lr, weight_decay=wd)
     schedule = LRSchedule([optim_actor, optim_critic], agent_cfg.lr_decay_mode, agent_cfg.lr_decay, agent_cfg.min_lr)
-    return Agent(actor, critic, exploration, policy, loss, target_updater, optim_actor, optim_critic, schedule,
-                 agent_cfg, projection=projection, env=env)
+    return cls(parts.actor, parts.critic, parts.exploration, parts.policy, loss, target_updater, optim_actor,
+               optim_critic, schedule, agent_cfg, projection=parts.projection, env=env)
+
+
+def make_agent(obs_dim: int, action_dim: int, agent_cfg: AgentConfig, net_cfg: NetworkConfig,
+               *, num_envs: int, device: torch.device, env=None) -> Agent:
+    """Actor, critic, DDPGLoss, target updater, exploration, optimisers and LR schedule on ``device``."""
+    validate_agent_config(agent_cfg)
+    parts = make_parts(obs_dim, action_dim, agent_cfg, net_cfg, num_envs=num_envs, device=device, env=env)
+    loss = DDPGLoss(parts.actor, parts.critic, loss_function="l2", delay_actor=True, delay_value=True)
+    return assemble(Agent, parts, loss, loss.value_network_params, agent_cfg, env)

@@ -30,53 +30,19 @@ with ``env.keep_state=true`` and write ``"action"`` [B, D_a] in the env's layout
 from __future__ import annotations
 
 import dataclasses
-from dataclasses import dataclass
 
 import torch
 from tensordict.nn import TensorDictModule
 from torch import nn
 
+from ..envs import unwrap
+from .config import GNNConfig
 from ..envs.layout import complex_to_features
 from ..system import cascaded_channel, hop_factors, project_unit_modulus
 
 Tensor = torch.Tensor
 
 PHASE_HEADS = ("linear", "beam", "both")
-
-
-@dataclass
-class GNNConfig:
-    """Learned-beamformer hyper-parameters (plain dataclass; ``make_gnn_actor`` also takes a dict).
-
-    Attributes:
-        arch: ``gnn`` (equivariant, any K) | ``mlp`` (flat features of all users, fixed K).
-        hidden: width of every embedding / hidden layer.
-        layers: message-passing layers (``gnn``) or hidden layers (``mlp``).
-        phase_head: linear | beam | both (module doc).
-        activation: relu | elu | tanh.
-        layer_norm: LayerNorm after every update (stabilises the unnormalised-input start).
-        refine_steps: unrolled phase-alignment steps after the heads (``gnn`` only, 0 = pure one-pass network):
-            per step and hop i, with the user weights a = softmax_k(Linear(x_k)) of the network,
-            theta_i <- Proj_1(sum_k a_k conj(G_k^(i) conj(h_k)) / rms_k + softplus(gamma) theta_i), G_k^(i) at the
-            current phases of the other hops and h_k the current composite channel (the MRT beam of user k):
-            an alternating "align RIS i to user k's MRT beam" step, weighted by the learned user selection.
-        user_chains: ``gnn`` with ``refine_steps`` > 0 only; 0 = off. Otherwise, before the network, run that many
-            single-user alignment rounds per user from theta = 1 (no gradient; K chains batched), append
-            log(1 + ||h_k||^2 sigma^-2 P) of user k's focused channel to its node input and (times a learned
-            beta, initially 10) to its selection score, and add the chains' phases mixed by the learned
-            selection, sum_k a_k theta_k^(i), to the heads' theta_i. This gives the
-            selection the information "how strong would user k be if the RIS chain focused on it", which the
-            theta = 1 features of a multi-hop chain do not carry.
-    """
-
-    arch: str = "gnn"
-    hidden: int = 256
-    layers: int = 2
-    phase_head: str = "both"
-    activation: str = "relu"
-    layer_norm: bool = True
-    refine_steps: int = 0
-    user_chains: int = 0
 
 
 _ACT = {"relu": nn.ReLU, "elu": nn.ELU, "tanh": nn.Tanh}
@@ -326,7 +292,7 @@ def make_gnn_actor(env, cfg=None) -> TensorDictModule:
     """A TensorDictModule ``channels -> "action"`` for ``env`` (RISEnv or TransformedEnv built with
     ``env.keep_state=true``): M, K, N_i, I, action mode, layout and P_t are read from the env; ``cfg`` is a
     :class:`GNNConfig`, a dict or None (defaults)."""
-    base = getattr(env, "base_env", env)
+    base = unwrap(env)
     cfg = _as_config(cfg)
     if base.I == 0:
         raise ValueError("make_gnn_actor: needs at least one RIS (scenario.num_hops >= 1)")

@@ -30,7 +30,9 @@ from tensordict.nn import TensorDictModule
 from torch import nn
 from torchrl.modules import ValueOperator
 
+from ..envs import unwrap
 from ..envs.layout import complex_to_features, features_to_complex
+from ..system import project_unit_modulus
 from .config import NetworkConfig
 
 _ACTIVATIONS = {"relu": nn.ReLU, "tanh": nn.Tanh, "elu": nn.ELU}
@@ -164,7 +166,7 @@ class FeasibleProjection(nn.Module):
     @classmethod
     def for_env(cls, env) -> "FeasibleProjection":
         """The projection matching ``env`` (a TransformedEnv over a RISEnv, or the RISEnv itself)."""
-        base = getattr(env, "base_env", env)
+        base = unwrap(env)
         return cls(layout=base.cfg.layout, full=base.full, antennas=base.M, users=base.K, ris_elements=list(base.Ns))
 
     def forward(self, action: torch.Tensor) -> torch.Tensor:
@@ -175,15 +177,12 @@ class FeasibleProjection(nn.Module):
             width = 2 * math.prod(shape)
             z = features_to_complex(action[..., offset:offset + width], shape, self.layout)
             offset += width
-            if self.full and i == 0:  # F: unit Frobenius norm
+            if self.full and i == 0:  # F: unit Frobenius norm (all-zero -> all-ones, the env's guard)
                 norm = z.abs().square().sum((-2, -1), keepdim=True).sqrt()
                 zero = norm <= self.eps
-                z = torch.where(zero, torch.ones_like(z), z)
-                norm = torch.where(zero, torch.full_like(norm, math.prod(shape) ** 0.5), norm)
-                z = z / norm
+                z = torch.where(zero, torch.ones_like(z), z) / torch.where(zero, math.prod(shape) ** 0.5, norm)
             else:  # theta: unit modulus, zeros -> 1
-                mag = z.abs()
-                z = torch.where(mag > self.eps, z / mag.clamp_min(self.eps), torch.ones_like(z))
+                z = project_unit_modulus(z, self.eps)
             parts.append(complex_to_features(z, len(shape), self.layout))
         return torch.cat(parts, -1)
 

@@ -19,14 +19,12 @@ from dataclasses import dataclass
 
 import torch
 from tensordict import TensorDictBase
-from tensordict.nn import TensorDictSequential
-from torchrl.objectives import SoftUpdate, TD3Loss
+from torchrl.objectives import TD3Loss
 
 from .config import MLPConfig as NetworkConfig
 from .config import TD3Config
-from .ddpg import (Agent, LRSchedule, _check_exact, _trainable, exploration_spec, feasible_projection,
-                   make_exploration, validate_agent_config)
-from .networks import fit_whitening, make_actor, make_critic
+from .ddpg import Agent, assemble, make_parts, validate_agent_config
+from .networks import fit_whitening
 
 WHITEN_KEYS = ("loc", "scale", "fitted")
 
@@ -95,23 +93,8 @@ def make_td3_agent(obs_dim: int, action_dim: int, agent_cfg: TD3Config, net_cfg:
                    *, num_envs: int, device: torch.device, env=None) -> TD3Agent:
     """Actor, twin critics, TD3Loss, target updater, exploration, optimisers and LR schedule on ``device``."""
     validate_td3_config(agent_cfg)
-    projection = feasible_projection(agent_cfg, env)
-    _check_exact(agent_cfg, env)
-    actor = make_actor(obs_dim, action_dim, net_cfg, projection=projection).to(device)
-    critic = make_critic(obs_dim, action_dim, net_cfg).to(device)
-    spec = exploration_spec(action_dim, net_cfg, device)  # also the box of the target policy smoothing
-    exploration = make_exploration(spec, agent_cfg, num_envs=num_envs, device=device)
-    policy = TensorDictSequential(actor, exploration)
-
-    loss = TD3Loss(actor, critic, action_spec=spec, num_qvalue_nets=int(agent_cfg.num_qvalue_nets),
+    parts = make_parts(obs_dim, action_dim, agent_cfg, net_cfg, num_envs=num_envs, device=device, env=env)
+    loss = TD3Loss(parts.actor, parts.critic, action_spec=parts.spec, num_qvalue_nets=int(agent_cfg.num_qvalue_nets),
                    policy_noise=float(agent_cfg.policy_noise), noise_clip=float(agent_cfg.noise_clip),
                    loss_function="l2", delay_actor=True, delay_qvalue=True)
-    loss.make_value_estimator(gamma=agent_cfg.gamma)
-    target_updater = SoftUpdate(loss, tau=agent_cfg.tau)
-
-    wd = agent_cfg.lr_decay if agent_cfg.lr_decay_mode == "weight_decay" else 0.0
-    optim_actor = torch.optim.Adam(_trainable(loss.actor_network_params), lr=agent_cfg.actor_lr, weight_decay=wd)
-    optim_critic = torch.optim.Adam(_trainable(loss.qvalue_network_params), lr=agent_cfg.critic_lr, weight_decay=wd)
-    schedule = LRSchedule([optim_actor, optim_critic], agent_cfg.lr_decay_mode, agent_cfg.lr_decay, agent_cfg.min_lr)
-    return TD3Agent(actor, critic, exploration, policy, loss, target_updater, optim_actor, optim_critic, schedule,
-                    agent_cfg, projection=projection, env=env)
+    return assemble(TD3Agent, parts, loss, loss.qvalue_network_params, agent_cfg, env)

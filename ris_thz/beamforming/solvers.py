@@ -17,7 +17,7 @@ from .linear import _require_zf_feasible, closed_form_name, mrt, rzf, zf, zf_wat
 from .maxmin import maxmin_precoder
 from .nullspace import method1_precoder
 from .rcg import riemannian_ascent
-from .wmmse import unrolled_wmmse, wmmse
+from .wmmse import unrolled_iterations, unrolled_wmmse, wmmse
 
 _CLOSED_FORM = {
     "mrt": lambda h: mrt(h, 1.0),
@@ -26,6 +26,12 @@ _CLOSED_FORM = {
     "rzf": lambda h: rzf(h, 1.0, 1.0),
     "wmmse": lambda h: wmmse(h, 1.0, 1.0)[0],  # only for solver 'random'; the 'wmmse' solver has options
 }
+
+
+def is_fixed_phase_precoder(name: str) -> bool:
+    """Whether random search (``solve("random", precoder=name)``) can pair phase draws with ``name``: a closed
+    form (mrt, zf, zf_wf, rzf), the WMMSE solver or ``wmmse<T>`` (T unrolled steps)."""
+    return name in _CLOSED_FORM or unrolled_iterations(name) is not None
 
 
 def _fixed(F, theta, history=None, iterations=0, info=None) -> dict:
@@ -106,8 +112,7 @@ def _random(problem: Problem, precoder: str = "auto", tries: int = 1, chunk: int
     K, M = problem.num_users, problem.num_antennas
     if precoder == "auto":
         precoder = closed_form_name(K, M)
-    unrolled = precoder.startswith("wmmse") and precoder[5:].isdigit()  # wmmse<T>: the learners' precoder
-    if precoder not in _CLOSED_FORM and not unrolled:
+    if not is_fixed_phase_precoder(precoder):
         raise ValueError(f"precoder: expected 'auto', 'wmmse<T>' or one of {sorted(_CLOSED_FORM)}, got {precoder!r}")
     if int(tries) < 1:
         raise ValueError(f"tries: must be >= 1, got {tries}")
@@ -120,7 +125,8 @@ def _random(problem: Problem, precoder: str = "auto", tries: int = 1, chunk: int
         h = rep.h_eff(theta)
         if precoder in ("zf", "zf_wf"):
             _require_zf_feasible(h, precoder)
-        F = unrolled_wmmse(h, int(precoder[5:])) if unrolled else _CLOSED_FORM[precoder](h)
+        steps = unrolled_iterations(precoder)
+        F = unrolled_wmmse(h, steps) if steps is not None else _CLOSED_FORM[precoder](h)
         rate, j = sum_rate(h, F, 1.0).view(B, n).max(-1)
         pick = torch.arange(B, device=rate.device) * n + j
         F, theta = F[pick], [t[pick] for t in theta]

@@ -58,6 +58,12 @@ def wmmse_precoder_step(h_eff: Tensor, u: Tensor, omega: Tensor, power, noise_po
     return normalize_power(F, power)
 
 
+def unrolled_iterations(name: str) -> int | None:
+    """T of a ``wmmse<T>`` precoder name (``wmmse3`` -> 3), else None (``wmmse`` is the converged solver)."""
+    name = str(name)
+    return int(name[5:]) if name.startswith("wmmse") and name[5:].isdigit() else None
+
+
 def unrolled_wmmse(h_eff: Tensor, iters: int, power=1.0, noise_power=1.0) -> Tensor:
     """``iters`` WMMSE block updates (u, omega) -> F from RZF, with no early stop and no data-dependent branch:
     differentiable end to end (a learner's precoder inside its sum-rate loss; env.phases_precoder=wmmse<T>).

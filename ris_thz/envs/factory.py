@@ -34,6 +34,11 @@ def _get(cfg, key, default=None):
     return default if value is None else value
 
 
+def unwrap(env) -> RISEnv:
+    """The :class:`RISEnv` under a TransformedEnv (or the env itself)."""
+    return getattr(env, "base_env", env)
+
+
 def scenario_power(scenario) -> float:
     """P_t in W (:func:`ris_thz.channel.tx_power_w`; iid: the SNR with sigma^2 = 1)."""
     return float(tx_power_w(scenario))

@@ -45,12 +45,13 @@ from tensordict import TensorDict, TensorDictBase
 from torchrl.data import Bounded, Categorical, Composite, Unbounded
 from torchrl.envs import EnvBase
 
+from ..beamforming.wmmse import unrolled_iterations
 from ..channel import Channels
 from ..channel.random import real_dtype
 from ..system import cascaded_channel, hop_factors, normalize_power, project_unit_modulus, throughput_bps, user_rates
 from .config import EnvConfig, resolve_auto
 from .layout import features_to_complex
-from .solvers import initial_action, precoder_for_phases, unrolled_iterations
+from .solvers import initial_action, precoder_for_phases
 
 Tensor = torch.Tensor
 
@@ -229,8 +230,9 @@ class RISEnv(EnvBase):
         return normalize_power(F, self.power)
 
     def project(self, action: Tensor, F_prev: Tensor | None = None, theta_prev: list[Tensor] | None = None,
-                h: tuple | None = None) -> tuple[Tensor, list[Tensor], Tensor]:
-        """Feasible (F, [theta_i], h_eff) of a raw action for the current channels (or ``h`` = (H, g, w, noise))."""
+                h: tuple | None = None, precoder: str | None = None) -> tuple[Tensor, list[Tensor], Tensor]:
+        """Feasible (F, [theta_i], h_eff) of a raw action for the current channels (or ``h`` = (H, g, w, noise));
+        ``precoder`` replaces ``env.phases_precoder`` in phases mode (a learner's differentiable choice)."""
         H, g, w, noise = h if h is not None else (self._H, self._g, self._w, self._noise)
         action = action.to(self.rdtype)
         F_raw, theta_raw = self.decode_action(action)
@@ -244,7 +246,7 @@ class RISEnv(EnvBase):
         if self.full:
             F = self._feasible_precoder(F_raw)
         else:
-            F = precoder_for_phases(self.cfg.phases_precoder, h_eff, self.power, noise, self._rng)
+            F = precoder_for_phases(precoder or self.cfg.phases_precoder, h_eff, self.power, noise, self._rng)
         return F, theta, h_eff
 
     def baseline_rate(self, channels: Channels) -> Tensor:

@@ -8,7 +8,7 @@ from __future__ import annotations
 import torch
 
 from ..beamforming import linear, solve
-from ..beamforming.wmmse import unrolled_wmmse
+from ..beamforming.wmmse import unrolled_iterations, unrolled_wmmse
 from ..channel import Channels
 from ..system import normalize_power, random_phases
 
@@ -35,13 +35,6 @@ def initial_action(name: str, channels: Channels, power: float, generator) -> tu
     return bf.F.to(dt), [p.to(dt) for p in bf.phases]
 
 
-def unrolled_iterations(name: str) -> int | None:
-    """T of a ``wmmse<T>`` precoder name (``wmmse3`` -> 3), else None."""
-    if name.startswith("wmmse") and name[5:].isdigit():
-        return int(name[5:])
-    return None
-
-
 def precoder_for_phases(name: str, h_eff: Tensor, power: float, noise: Tensor, generator=None) -> Tensor:
     """F for a fixed composite channel h_eff [B, K, M] (``action_mode=phases``), tr(F F^H) = P_t."""
     if name == "zf_wf":  # the water-filling powers already sum to P_t
@@ -52,8 +45,9 @@ def precoder_for_phases(name: str, h_eff: Tensor, power: float, noise: Tensor, g
         return linear.rzf(h_eff, power, noise)
     if name == "mrt":
         return linear.mrt(h_eff, power)
-    if unrolled_iterations(name) is not None:  # wmmse<T>: T unrolled (differentiable) WMMSE steps from RZF
-        return unrolled_wmmse(h_eff, unrolled_iterations(name), power, noise)
+    steps = unrolled_iterations(name)
+    if steps is not None:  # wmmse<T>: T unrolled (differentiable) WMMSE steps from RZF
+        return unrolled_wmmse(h_eff, steps, power, noise)
     # The composite channel as a RIS-free system (I = 0): solving it optimises F for the given phases.
     bf = solve(name, Channels(H=[], g=None, w=h_eff, noise_power=noise), power=power, noise_power=noise,
                generator=generator)

@@ -31,18 +31,26 @@ class BestTracker:
 
     @torch.no_grad()
     def update(self, next_td: TensorDictBase) -> None:
-        """Keep, per env, the step's feasible action where its sum rate beats the best so far (strictly)."""
-        rate = next_td.get("sum_rate").reshape(-1).to(torch.float64)
+        """:meth:`keep` the feasible actions of an env step's output (``prev_action`` is there with
+        env.keep_state=true, as in evaluation envs; otherwise only the rates are tracked)."""
+        prev = next_td.get("prev_action", None)
+        if prev is None:
+            self.keep(next_td.get("sum_rate"))
+            return
+        hops = sum(1 for k in prev.keys() if str(k).startswith("theta_"))
+        self.keep(next_td.get("sum_rate"), torch.view_as_complex(prev.get("F").contiguous()),
+                  [torch.view_as_complex(prev.get(f"theta_{i + 1}").contiguous()) for i in range(hops)])
+
+    @torch.no_grad()
+    def keep(self, rate: Tensor, F: Tensor | None = None, phases: list[Tensor] | None = None) -> None:
+        """Per env, keep (rate, F [B, M, K], phases) where ``rate`` [B] beats the best so far (strictly)."""
+        rate = rate.reshape(-1).to(torch.float64)
         better = rate > self.sum_rate
         if not bool(better.any()):
             return
         self.sum_rate = torch.where(better, rate, self.sum_rate)
-        prev = next_td.get("prev_action", None)  # present with env.keep_state=true (evaluation envs)
-        if prev is None:
+        if F is None:
             return
-        F = torch.view_as_complex(prev.get("F").contiguous())
-        hops = sum(1 for k in prev.keys() if str(k).startswith("theta_"))
-        phases = [torch.view_as_complex(prev.get(f"theta_{i + 1}").contiguous()) for i in range(hops)]
         if self.F is None:
             self.F, self.phases = F.clone(), [p.clone() for p in phases]
             return

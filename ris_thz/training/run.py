@@ -123,11 +123,10 @@ def evaluate_run(cfg: DictConfig, out: Path, label: str, eval_set, eval_seed: in
 def search_precoder(cfg: DictConfig) -> str:
     """The precoder random search pairs with its phases: the learner's own in phases mode (closed forms and
     wmmse<T>), else the closed-form default."""
+    from ..beamforming.solvers import is_fixed_phase_precoder
+
     name = str(cfg.env.phases_precoder)
-    if cfg.env.action_mode == "phases" and (name in ("zf_wf", "zf", "rzf", "mrt", "wmmse") or
-                                            (name.startswith("wmmse") and name[5:].isdigit())):
-        return name
-    return "auto"
+    return name if cfg.env.action_mode == "phases" and is_fixed_phase_precoder(name) else "auto"
 
 
 def train_summary(stats: dict, state: RunState, learner, num_envs: int) -> dict:

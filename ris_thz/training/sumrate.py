@@ -13,12 +13,11 @@ import time
 
 import torch
 from omegaconf import OmegaConf
-from tensordict import TensorDict
 
 from ..agents.config import SumRateConfig
-from ..agents.exact import check_precoder_name, feasible_action
+from ..agents.exact import check_precoder_name, sumrate_step
+from ..agents.ddpg import inverse_time_lr
 from ..agents.networks import make_actor
-from ..system import user_rates
 from .ddpg import end_of_step, metrics_row, progress_bar  # one metrics schema and step epilogue for every agent
 from .registry import AgentSpec, register_agent
 from .state import TrainContext
@@ -49,28 +48,20 @@ class SumRateLearner:
             frac = min(t, self.total_updates) / self.total_updates
             return c.min_lr + 0.5 * (c.lr - c.min_lr) * (1.0 + math.cos(math.pi * frac))
         if c.lr_decay_mode == "inverse_time":
-            return max(c.min_lr, c.lr / (1.0 + c.lr_decay * t))
+            return inverse_time_lr(c.lr, c.lr_decay, t, c.min_lr)
         return c.lr
 
     def train(self, mode: bool = True) -> None:
         self.actor.train(mode)
 
     def update(self, env) -> tuple[dict, torch.Tensor, torch.Tensor, list[torch.Tensor]]:
-        """One step on the env's current channels: (stats, per-channel sum rate [B], F, phases)."""
-        base = env.base_env
-        td = self.actor(env.reset())
-        F, theta, h_eff = feasible_action(base, td.get("action"), self.cfg.precoder)
-        rate = user_rates(h_eff, F, base._noise).sum(-1)
-        loss = -rate.mean()
-        self.optimizer.zero_grad(set_to_none=True)
-        loss.backward()
-        params = [p for g in self.optimizer.param_groups for p in g["params"] if p.grad is not None]
-        if self.cfg.grad_clip > 0:
-            torch.nn.utils.clip_grad_norm_(params, self.cfg.grad_clip)
-        self.optimizer.step()
+        """One step on fresh channels (:func:`ris_thz.agents.exact.sumrate_step`), then the learning-rate rule:
+        (losses, per-channel sum rate [B], F, phases)."""
+        loss, rate, F, theta, _ = sumrate_step(env, self.actor, self.optimizer, grad_clip=self.cfg.grad_clip,
+                                               precoder=self.cfg.precoder)
         self.num_updates += 1
         self.set_lrs([self.learning_rate(self.num_updates)])
-        return {"loss_actor": loss.detach()}, rate.detach(), F.detach(), [t.detach() for t in theta]
+        return {"loss_actor": loss}, rate, F, theta
 
     def lrs(self) -> list[float]:
         return [self.optimizer.param_groups[0]["lr"]]
@@ -96,8 +87,7 @@ def make_policy(env, cfg):
     if net.kind == "gnn":
         from ..agents.gnn import make_gnn_actor
 
-        fields = {k: v for k, v in vars(net).items() if k not in ("name", "kind")}
-        return make_gnn_actor(env, fields)
+        return make_gnn_actor(env, net)
     obs_dim = int(env.observation_spec["observation"].shape[-1])
     return make_actor(obs_dim, int(env.action_spec.shape[-1]), net)
 
@@ -128,7 +118,7 @@ def train_sumrate(ctx: TrainContext) -> dict:
             state.reward_sum += reward
             episode_sum += reward
             episode_steps += 1
-            state.best.update(executed(rate, F, theta))
+            state.best.keep(rate, F, theta)
             episode_end = state.step % T == 0
             if episode_end:
                 state.episode += 1
@@ -145,13 +135,6 @@ def train_sumrate(ctx: TrainContext) -> dict:
             bar.close()
     stats["seconds"] = time.perf_counter() - t_start
     return stats
-
-
-def executed(rate: torch.Tensor, F: torch.Tensor, theta: list[torch.Tensor]) -> TensorDict:
-    """The step's feasible actions in the env's output layout (what :class:`BestTracker` reads)."""
-    prev = {"F": torch.view_as_real(F)} | {f"theta_{i + 1}": torch.view_as_real(t) for i, t in enumerate(theta)}
-    B = rate.shape[0]
-    return TensorDict({"sum_rate": rate, "prev_action": TensorDict(prev, batch_size=[B])}, batch_size=[B])
 
 
 register_agent(AgentSpec("sumrate", SumRateConfig, build=build_sumrate, train=train_sumrate,
