@@ -12,12 +12,11 @@ symbols; the scenario preset interpolates them (``num_hops: ${hop}``), see READM
 
 from __future__ import annotations
 
+import copy
+import logging
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Optional
-
-import copy
-import logging
 
 import torch
 from omegaconf import MISSING, DictConfig, OmegaConf, open_dict

@@ -105,8 +105,9 @@ def _method2(problem: Problem, phases=None, phase_init: str = "ones", max_iters:
 @register_solver("random")
 def _random(problem: Problem, precoder: str = "auto", tries: int = 1, chunk: int = 64) -> dict:
     """Random search: the best of ``tries`` uniformly random phase draws per channel, each with a fixed-phase
-    precoder (``auto`` = zf_wf if K <= M, else rzf; ``wmmse<T>`` = T unrolled WMMSE steps). ``tries=1`` is the floor (one random draw); the
-    reference for any best-of-T result (a learner's T evaluated actions must beat it at the same T).
+    precoder (``auto`` = zf_wf if K <= M, else rzf; ``wmmse<T>`` = T unrolled WMMSE steps). ``tries=1`` is the
+    floor (one random draw); the reference for any best-of-T result (a learner's T evaluated actions must beat
+    it at the same T).
 
     Draws come in chunks of ``chunk`` per channel (index b * n + j = draw j of channel b)."""
     K, M = problem.num_users, problem.num_antennas

@@ -56,7 +56,7 @@ def policy_summary(*, label: str, mode: str, channels: Channels, seed: int, powe
     if searched:
         summary["ratio_to_random_search"] = learned / table[searched[0]]["mean_sum_rate"]
     # The learned mapping itself: one deterministic action (no noise, no best-of-T), next to one uniform random
-    # phase draw with the same closed-form precoder.
+    # phase draw with the learner's precoder.
     entry: dict[str, Any] = {"mean_sum_rate": float(single_rate.double().mean())}
     if channels.num_hops > 0:
         rs1, _ = random_search(channels, 1, power=power, seed=seed + 2, precoder=precoder)
