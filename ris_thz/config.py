@@ -120,6 +120,9 @@ def agent_env_keys(cfg: DictConfig) -> dict[str, str]:
     return {key: getattr(env, key) for key in AGENT_ENV_KEYS}
 
 
+POLISH_SOLVERS = ("ao", "rcg")  # iterative solvers that accept the policy's phases as their start
+
+
 def effective_config(cfg: DictConfig) -> DictConfig:
     """The config a training run actually uses (stored in config.yaml and in checkpoints).
 
@@ -154,6 +157,11 @@ def effective_config(cfg: DictConfig) -> DictConfig:
     for name in ("episodes", "episode_steps", "eval_channels", "eval_refine_steps", "checkpoint_interval"):
         if int(b[name]) < 1:
             raise ValueError(f"budget.{name}: must be >= 1, got {b[name]}")
+    if int(b.eval_polish_iters) < 0:
+        raise ValueError(f"budget.eval_polish_iters: must be >= 0, got {b.eval_polish_iters}")
+    if b.eval_polish_solver not in POLISH_SOLVERS:
+        raise ValueError(f"budget.eval_polish_solver: expected one of {list(POLISH_SOLVERS)}, "
+                         f"got {b.eval_polish_solver!r}")
     if int(cfg.num_envs) < 1:
         raise ValueError(f"num_envs: must be >= 1, got {cfg.num_envs}")
     if cfg.logger.log_interval < 1:

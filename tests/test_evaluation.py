@@ -3,6 +3,8 @@ references every learner's number is read against."""
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import torch
 from tensordict import TensorDict
 
@@ -85,3 +87,42 @@ def test_heldout_set_is_seeded_and_distinct_from_other_seeds():
         seed, budget = 3, Budget()
 
     assert heldout_seed(Cfg()) == 10_003
+
+
+def test_refinement_starts_from_the_policy_phases_and_from_one_random_start():
+    from ris_thz.evaluation.summary import refinement
+
+    ch = _channels(B=5, K=2, M=4, N=8, hops=1)
+    good = solve("ao", ch, power=1.0, generator=make_generator(1), restarts=4, max_iters=60)
+    out = refinement(ch, good.phases, solver="ao", iters=5, power=1.0, seed=21)
+    assert out["solver"] == "ao" and out["iterations"] == 5
+    # AO is monotone from its start: 5 iterations from AO's own optimum cannot fall below it
+    assert out["policy_start"]["mean_sum_rate"] >= float(good.sum_rate.double().mean()) - 1e-4
+    # the random start is one seeded AO start with the same iteration budget (twin call)
+    twin = solve("ao", ch, power=1.0, generator=make_generator(21), phase_init="random", restarts=1, max_iters=5)
+    assert abs(out["random_start"]["mean_sum_rate"] - float(twin.sum_rate.double().mean())) < 1e-6
+    # zero iterations return the start itself: theta = 1 gives the closed-form precoder's rate
+    ones = [torch.ones_like(p) for p in good.phases]
+    still = refinement(ch, ones, solver="rcg", iters=0, power=1.0, seed=0)
+    theta1 = solve("zf_wf", ch, power=1.0, phase_init="ones")
+    assert abs(still["policy_start"]["mean_sum_rate"] - float(theta1.sum_rate.double().mean())) < 1e-4
+
+
+def test_policy_summary_reports_the_refined_policy_beside_full_ao():
+    from ris_thz.evaluation.summary import format_summary, policy_summary
+
+    ch = _channels(B=4, K=2, M=4, N=8, hops=1)
+    start = solve("zf_wf", ch, power=1.0, phase_init="ones")
+    summary = policy_summary(label="x_heldout", mode="heldout", channels=ch, seed=3, power=1.0, bandwidth_hz=1e9,
+                             schemes=["zf_wf", "ao"], policy_rate=start.sum_rate, policy_ms=0.0,
+                             single_rate=start.sum_rate, tries=1, refine_steps=1, single_phases=start.phases,
+                             polish_solver="ao", polish_iters=3)
+    polished = summary["policy_refined"]
+    ao = summary["schemes"]["ao"]["mean_sum_rate"]
+    for key in ("policy_start", "random_start"):
+        assert abs(polished[key]["ratio_to_ao"] - polished[key]["mean_sum_rate"] / ao) < 1e-12
+    assert "policy + 3 ao" in format_summary(summary, Path("."))
+    off = policy_summary(label="x_heldout", mode="heldout", channels=ch, seed=3, power=1.0, bandwidth_hz=1e9,
+                         schemes=["zf_wf"], policy_rate=start.sum_rate, policy_ms=0.0, single_rate=start.sum_rate,
+                         tries=1, refine_steps=1, single_phases=start.phases, polish_iters=0)
+    assert "policy_refined" not in off

@@ -9,3 +9,5 @@ eval_seed_offset: 10000
 checkpoint_interval: 100000
 max_seconds: null
 num_threads: 0       # torch CPU threads (0 = torch default: all cores; tests use 1)
+eval_polish_iters: 10   # k ao / rcg iterations from the policy's single action vs from a random start (0 = off)
+eval_polish_solver: ao

@@ -185,6 +185,10 @@ class BudgetConfig:
     checkpoint_interval: int = 1000  # env steps between checkpoints (and one at the end)
     max_seconds: Optional[float] = None  # wall-clock cap on training (then evaluate and finish)
     num_threads: int = 1  # torch intra-op CPU threads (0 = torch's default); small nets are fastest on 1
+    # Policy + refinement: k iterations of a classical solver from the policy's single action, reported beside
+    # the same k iterations from one random start (the equal-time classical yardstick). 0 = off.
+    eval_polish_iters: int = 10
+    eval_polish_solver: str = "ao"  # ao | rcg
 
 
 AGENT_SCHEMAS: dict[str, type] = {"ddpg": DDPGConfig, "td3": TD3Config, "sumrate": SumRateConfig}  # algorithm -> schema (ConfigStore: agent/<key>_schema)

@@ -53,6 +53,9 @@ def _zf_no_ris(problem: Problem) -> dict:
             f"users: zf_no_ris needs K <= M, got K={K} > M={M}; use 'rzf' or 'wmmse' (any K), or select at most "
             "M users"
         )
+    if not bool((w != 0).any((-2, -1)).all()):
+        raise ValueError("w: zf_no_ris needs a direct BS-user link, got w = 0 (e.g. scenario.direct_link=false, "
+                         "where the RIS-less system has sum rate 0)")
     F = zf(w, 1.0)
     theta = ones_phases(problem.batch_size, problem.ris_elements, w.dtype, w.device)
     out = _fixed(F, theta, info={"channel": "direct"})

@@ -33,7 +33,12 @@ class ScenarioConfig:
     ris_elements: int = 64  # N_i (the same for every RIS)
     ris_rows: Optional[int] = None  # UPA rows; None -> the most square factorisation of N_i (8 x 8, 8 x 16)
     tx_power_w: float = 10.0  # P_t
-    snr_db: float = 30.0  # iid only: P_t / sigma^2 (sigma^2 = 1)
+    snr_db: float = 30.0  # iid only: P_t / sigma^2 in dB (sigma^2 = 1, so P_t = 10^(snr_db / 10) W)
+    # iid only: draw the direct BS-user links w_k ~ CN(0, I_M) (true) or set w = 0 exactly (false: the
+    # RIS-only setting of Huang et al. 2020, y_k = g_k^T Phi H F s + n_k). Dimensionless switch; H and g are
+    # the same draws either way (w is drawn last and then zeroed), so the two settings pair channel by channel.
+    # Geometric scenarios block the direct link with blockage_probability = 1 instead.
+    direct_link: bool = True
     frequency_hz: float = 120e9
     bandwidth_hz: float = 12e9
     noise_psd_dbm_hz: float = -174.0

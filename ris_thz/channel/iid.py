@@ -20,10 +20,13 @@ def sample_iid_channels(
     device: torch.device | str | None = None,
     dtype: torch.dtype = torch.complex64,
     noise_power: float = 1.0,
+    direct_link: bool = True,
 ) -> Channels:
     """Rayleigh channels with unit variance on every link (H_i, g_k and the direct w_k).
 
     With ``noise_power = 1`` the transmit power in W *is* the SNR P/sigma^2 (30 dB -> P_t = 1000).
+    ``direct_link=False``: w = 0 exactly (no BS-user link, Huang et al. 2020). w is still drawn, last, so the
+    H_i and g of a seeded call are those of ``direct_link=True`` and the generator ends in the same state.
     """
     for name, value in (("batch_size", batch_size), ("antennas", antennas), ("users", users)):
         if int(value) <= 0:
@@ -40,4 +43,6 @@ def sample_iid_channels(
         prev = n
     g = draw(users, prev) if ris_elements else None
     w = draw(users, antennas)
+    if not direct_link:
+        w = torch.zeros_like(w)
     return Channels(H=H, g=g, w=w, noise_power=noise_power, meta={"scenario": "iid"})

@@ -64,6 +64,8 @@ def validate_scenario(cfg) -> None:
     ris_shape(cfg.ris_elements, cfg.ris_rows)  # rows x cols must tile N_i
     if cfg.kind == "iid":
         return
+    _check("direct_link", bool(cfg.direct_link), "true for kind=geometric (block the direct link with "
+           "blockage_probability=1 there)", cfg.direct_link)
     for name in ("tx_power_w", "frequency_hz", "bandwidth_hz", "distance_m", "element_spacing_wl"):
         _check(name, getattr(cfg, name) > 0, "> 0", getattr(cfg, name))
     for name in ("disk_diameter_m", "user_spread_m", "direct_blockage_db", "scatterer_roughness_m",
@@ -143,6 +145,7 @@ def sample_channels(
             device=draw_device(generator, device),
             dtype=dtype,
             noise_power=1.0,
+            direct_link=bool(cfg.direct_link),
         ).to(device)
         ch.meta.update(scenario=cfg.name, kind="iid")
         return ch

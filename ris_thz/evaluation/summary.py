@@ -30,12 +30,33 @@ def random_search(channels: Channels, tries: int, *, power: float, seed: int, pr
     return rate, 1e3 * (time.perf_counter() - t0) / channels.batch_size
 
 
+def refinement(channels: Channels, phases: list[torch.Tensor], *, solver: str, iters: int, power: float,
+               seed: int) -> dict[str, Any]:
+    """``iters`` iterations of ``solver`` (``ao`` | ``rcg``, one start) from the policy's ``phases`` (I tensors
+    [B, N_i]) and from one uniform random start: what the learned start is worth at equal classical effort."""
+    from ..beamforming import solve
+
+    options = {"restarts": 1, "max_iters": int(iters)}
+    if solver == "rcg":
+        options["polish_iters"] = 0  # k gradient steps and nothing else
+    out: dict[str, Any] = {"solver": solver, "iterations": int(iters)}
+    for key, start in (("policy_start", {"phases": phases}), ("random_start", {"phase_init": "random"})):
+        t0 = time.perf_counter()
+        rate = solve(solver, channels, power=power, generator=make_generator(seed, channels.device),
+                     **start, **options).sum_rate.double().cpu()
+        out[key] = {"mean_sum_rate": float(rate.mean()),
+                    "ms_per_channel": 1e3 * (time.perf_counter() - t0) / channels.batch_size}
+    return out
+
+
 def policy_summary(*, label: str, mode: str, channels: Channels, seed: int, power: float, bandwidth_hz: float,
                    schemes: Sequence[str], policy_rate: torch.Tensor, policy_ms: float, single_rate: torch.Tensor,
-                   tries: int, refine_steps: int, precoder: str = "auto") -> dict[str, Any]:
+                   tries: int, refine_steps: int, precoder: str = "auto", single_phases: list | None = None,
+                   polish_solver: str = "ao", polish_iters: int = 0) -> dict[str, Any]:
     """The learner's result ``policy_rate`` [B] (best-of-T or single action, as its mode defines) and its
-    ``single_rate`` [B] (one deterministic action) beside ``schemes`` and random search with ``tries`` draws
-    (the same number of evaluated actions, each with the learner's ``precoder``) on ``channels`` (seed ``seed``)."""
+    ``single_rate`` [B] (one deterministic action, phases ``single_phases``) beside ``schemes``, random search
+    with ``tries`` draws (the same number of evaluated actions, each with the learner's ``precoder``) and, with
+    ``polish_iters`` > 0, :func:`refinement` of the single action, on ``channels`` (seed ``seed``)."""
     skipped: dict[str, str] = {}
     rows = run_schemes(channels, list(schemes), power=power, bandwidth_hz=bandwidth_hz, seed=seed, skipped=skipped)
     if channels.num_hops > 0 and tries > 0:
@@ -64,6 +85,13 @@ def policy_summary(*, label: str, mode: str, channels: Channels, seed: int, powe
     if classical:
         entry["ratio_to"] = ratios(entry["mean_sum_rate"], classical)
     summary["policy_single_action"] = entry
+    if polish_iters > 0 and single_phases and channels.num_hops > 0:
+        polished = refinement(channels, single_phases, solver=polish_solver, iters=polish_iters, power=power,
+                              seed=seed + 3)
+        if "ao" in table and table["ao"]["mean_sum_rate"] > 0:
+            for key in ("policy_start", "random_start"):
+                polished[key]["ratio_to_ao"] = polished[key]["mean_sum_rate"] / table["ao"]["mean_sum_rate"]
+        summary["policy_refined"] = polished
     if channels.num_hops > 0:
         summary["theta_one"] = theta_one_context(channels, table, power=power, seed=seed, label=label,
                                                  single=entry["mean_sum_rate"])
@@ -108,6 +136,15 @@ def format_summary(summary: dict, out: Path) -> str:
         extra = (f" (one random phase draw: {single['random_phases_mean_sum_rate']:.3f})"
                  if "random_phases_mean_sum_rate" in single else "")
         lines.append(f"{'policy, 1 action':<16} {single['mean_sum_rate']:>13.3f}   deterministic, no search{extra}")
+    polished = summary.get("policy_refined")
+    if polished:
+        steps = f"{polished['iterations']} {polished['solver']}"
+        for key, start in (("policy_start", "policy"), ("random_start", "random")):
+            p = polished[key]
+            vs_ao = f" = {p['ratio_to_ao']:.3f} of full ao" if "ratio_to_ao" in p else ""
+            lines.append(f"{start + ' + ' + steps:<16} {p['mean_sum_rate']:>13.3f}   "
+                         f"{p['ms_per_channel']:.1f} ms/channel from {'its' if start == 'policy' else 'one random'} "
+                         f"start{vs_ao}")
     if "ratio_to_best_classical" in summary:
         lines.append(f"\n{label} / {summary['best_classical']} (best classical) = {summary['ratio_to_best_classical']:.3f}")
     ctx = summary.get("theta_one")

@@ -113,11 +113,13 @@ def evaluate_run(cfg: DictConfig, out: Path, label: str, eval_set, eval_seed: in
     else:
         rate, tries = evaluate_policy(out, eval_set, refine_steps=steps, device=device)[0], steps
     ms = 1e3 * (time.perf_counter() - t0) / eval_set.batch_size
-    single = evaluate_policy(out, eval_set, refine_steps=1, device=device, noise_sigma=0.0)[0]
+    single, _, single_phases = evaluate_policy(out, eval_set, refine_steps=1, device=device, noise_sigma=0.0)
     return policy_summary(label=label, mode=cfg.mode, channels=eval_set, seed=eval_seed, power=tx_power_w(scenario),
                           bandwidth_hz=float(scenario.bandwidth_hz), schemes=list(cfg.eval_schemes or []),
                           policy_rate=rate, policy_ms=ms, single_rate=single, tries=int(tries), refine_steps=steps,
-                          precoder=search_precoder(cfg))
+                          precoder=search_precoder(cfg), single_phases=single_phases,
+                          polish_solver=str(cfg.budget.eval_polish_solver),
+                          polish_iters=int(cfg.budget.eval_polish_iters))
 
 
 def search_precoder(cfg: DictConfig) -> str:
