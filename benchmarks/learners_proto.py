@@ -110,26 +110,10 @@ def evaluate_policy(cfg, actor, channels, power: float, precoder: str, *, ao_ref
 
 @torch.no_grad()
 def single_user_alignment(channels, power: float, iters: int = 10, precoder: str = "wmmse3") -> torch.Tensor:
-    """Classical reference for the learned policies (no learning): for every user k, alternate MRT to k and
-    theta_i <- Proj_1(conj(G_k^(i) conj(h_k))) hop by hop for ``iters`` rounds from theta = 1, then evaluate the
-    phases with ``precoder`` and keep the best user per channel. Returns the sum rates [B]."""
-    from ris_thz.agents.exact import differentiable_precoder
-    from ris_thz.agents.gnn import user_factors
-    from ris_thz.system import cascaded_channel, project_unit_modulus, sum_rate
+    """The registered classical heuristic ``solve("align")`` (ris_thz.beamforming.alignment): sum rates [B]."""
+    from ris_thz.beamforming import solve
 
-    B, K, _ = channels.w.shape
-    noise = channels.noise_tensor()
-    best = torch.full((B,), -1.0, dtype=noise.dtype)
-    for k in range(K):
-        theta = [torch.ones(B, n, dtype=channels.w.dtype) for n in channels.ris_elements]
-        for _ in range(iters):
-            for i in range(channels.num_hops):
-                G = user_factors(channels.H, channels.g, theta)[i][:, k]  # [B, N_i, M]
-                v = cascaded_channel(channels.H, channels.g, channels.w, theta)[:, k].conj()
-                theta[i] = project_unit_modulus((G @ v.unsqueeze(-1)).squeeze(-1).conj())
-        h = cascaded_channel(channels.H, channels.g, channels.w, theta)
-        best = torch.maximum(best, sum_rate(h, differentiable_precoder(precoder, h, power, noise), noise))
-    return best
+    return solve("align", channels, power=power, rounds=iters, precoder=precoder).sum_rate
 
 
 def baselines(channels, power: float, cache: str | None = None) -> dict:

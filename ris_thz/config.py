@@ -69,7 +69,7 @@ class TrainConfig(PaperKnobs):
     logger: LoggerConfig = MISSING
     mode: str = "heldout"  # heldout (train on fresh channels, evaluate on unseen ones) | online
     num_envs: Optional[int] = None  # batched environments B; None -> 64 (heldout) / budget.eval_channels (online)
-    eval_schemes: list[str] = field(default_factory=lambda: ["zf_no_ris", "zf_wf", "wmmse", "method2", "ao"])
+    eval_schemes: list[str] = field(default_factory=lambda: ["zf_no_ris", "zf_wf", "wmmse", "method2", "align", "ao"])
     init: Optional[str] = None  # alias of env.init (random | method1 | method2); None keeps env.init
     resume: Optional[str] = None  # a run dir to continue
     out_dir: Optional[str] = None  # default: Hydra's run dir

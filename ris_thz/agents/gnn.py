@@ -38,7 +38,8 @@ from torch import nn
 from ..envs import unwrap
 from .config import GNNConfig
 from ..envs.layout import complex_to_features
-from ..system import cascaded_channel, hop_factors, project_unit_modulus
+from ..beamforming.alignment import hop_user_factor, user_alignment
+from ..system import cascaded_channel, project_unit_modulus
 
 Tensor = torch.Tensor
 
@@ -99,12 +100,6 @@ def user_factors(H: list[Tensor], g: Tensor, phases: list[Tensor] | None = None)
     if phases is None:
         phases = [torch.ones(h.shape[0], h.shape[1], dtype=h.dtype, device=h.device) for h in H]
     return [hop_user_factor(H, g, phases, i) for i in range(len(H))]
-
-
-def hop_user_factor(H: list[Tensor], g: Tensor, phases: list[Tensor], hop: int) -> Tensor:
-    """G_k^(i) of one hop (0-based ``hop``) at ``phases`` for the other hops: [B, K, N_i, M]."""
-    R, L = hop_factors(H, g, phases, hop)
-    return L.unsqueeze(-1) * R.unsqueeze(-3)
 
 
 class _Features(nn.Module):
@@ -194,7 +189,7 @@ class GNNPolicy(nn.Module):
             snr = (self.features.power / noise.to(w.real.dtype)).sqrt().reshape(-1, 1, 1).to(w.dtype)
             g, w = g * snr, w * snr  # h_eff in units of sigma_n / sqrt(P_t): O(1) entries
         if self.user_chains:
-            chain_theta, chain_gain = _user_chains(H, g, w, self.user_chains)
+            chain_theta, chain_gain = user_alignment(H, g, w, self.user_chains)
             x_in = torch.cat([x_in, torch.log1p(chain_gain).unsqueeze(-1).to(x_in.dtype)], -1)
         x = self.encode(x_in)  # [B, K, h]
         K = x.shape[-2]
@@ -241,23 +236,6 @@ class GNNPolicy(nn.Module):
                 new = _beam_phases_weighted(Gi, h.conj(), a)
                 theta[i] = project_unit_modulus(new + keep[s].to(new.real.dtype) * theta[i])
         return theta
-
-
-@torch.no_grad()
-def _user_chains(H, g, w, steps: int) -> tuple[list[Tensor], Tensor]:
-    """Per user k, ``steps`` rounds of single-user alignment from theta = 1 (all users batched as B * K
-    chains): phases [I tensors [B, K, N_i]] and the focused gain ||h_k||^2 [B, K] (channels as given)."""
-    B, K, M = w.shape
-    Hr = [h.repeat_interleave(K, 0) for h in H]
-    gr, wr = g.reshape(B * K, 1, -1), w.reshape(B * K, 1, M)
-    theta = [torch.ones(B * K, h.shape[1], dtype=w.dtype, device=w.device) for h in H]
-    for _ in range(int(steps)):
-        for i in range(len(H)):
-            G = hop_user_factor(Hr, gr, theta, i)[:, 0]  # [BK, N_i, M]
-            v = cascaded_channel(Hr, gr, wr, theta)[:, 0].conj()
-            theta[i] = project_unit_modulus((G @ v.unsqueeze(-1)).squeeze(-1).conj())
-    gain = cascaded_channel(Hr, gr, wr, theta)[:, 0].abs().square().sum(-1).reshape(B, K)
-    return [t.reshape(B, K, -1) for t in theta], gain
 
 
 class FlatMLPPolicy(nn.Module):

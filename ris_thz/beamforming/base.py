@@ -245,7 +245,7 @@ def solve(
 
     Args:
         name: a registry name, see :func:`available_solvers` (``zf_no_ris``, ``mrt``, ``zf``, ``zf_wf``,
-            ``rzf``, ``wmmse``, ``method1``, ``method2``, ``ao``, ``rcg``, ``random``).
+            ``rzf``, ``wmmse``, ``method1``, ``method2``, ``ao``, ``rcg``, ``random``, ``align``).
         channels: :class:`ris_thz.channel.Channels` with B realisations.
         power: P_t in W, scalar or [B] (> 0).
         noise_power: sigma_n^2 in W, scalar or [B] (> 0); default ``channels.noise_tensor()``.

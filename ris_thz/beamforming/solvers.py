@@ -11,6 +11,7 @@ from __future__ import annotations
 import torch
 
 from ..system import sum_rate
+from .alignment import user_alignment
 from .ao import alternating_optimisation
 from .base import Problem, initial_phases, ones_phases, register_solver
 from .linear import _require_zf_feasible, closed_form_name, mrt, rzf, zf, zf_water_filling
@@ -18,6 +19,8 @@ from .maxmin import maxmin_precoder
 from .nullspace import method1_precoder
 from .rcg import riemannian_ascent
 from .wmmse import unrolled_iterations, unrolled_wmmse, wmmse
+
+Tensor = torch.Tensor
 
 _CLOSED_FORM = {
     "mrt": lambda h: mrt(h, 1.0),
@@ -105,6 +108,29 @@ def _method2(problem: Problem, phases=None, phase_init: str = "ones", max_iters:
     return _fixed(F, theta, iterations=it, info={"min_sinr": gamma})
 
 
+def _fixed_phase_name(precoder: str, K: int, M: int) -> str:
+    """``precoder`` checked for pairing with given phases (``auto`` = zf_wf if K <= M, else rzf)."""
+    if precoder == "auto":
+        precoder = closed_form_name(K, M)
+    if not is_fixed_phase_precoder(precoder):
+        raise ValueError(f"precoder: expected 'auto', 'wmmse<T>' or one of {sorted(_CLOSED_FORM)}, got {precoder!r}")
+    return precoder
+
+
+def _best_candidate(problem: Problem, theta: list[Tensor], n: int, precoder: str):
+    """Score ``n`` candidate phase sets per channel (``theta`` [B * n, N_i], index b * n + j) with ``precoder``;
+    return (best rate [B], its F [B, M, K], its phases [B, N_i])."""
+    B = problem.batch_size
+    h = problem.repeat_interleave(n).h_eff(theta)
+    if precoder in ("zf", "zf_wf"):
+        _require_zf_feasible(h, precoder)
+    steps = unrolled_iterations(precoder)
+    F = unrolled_wmmse(h, steps) if steps is not None else _CLOSED_FORM[precoder](h)
+    rate, j = sum_rate(h, F, 1.0).view(B, n).max(-1)
+    pick = torch.arange(B, device=rate.device) * n + j
+    return rate, F[pick], [t[pick] for t in theta]
+
+
 @register_solver("random")
 def _random(problem: Problem, precoder: str = "auto", tries: int = 1, chunk: int = 64) -> dict:
     """Random search: the best of ``tries`` uniformly random phase draws per channel, each with a fixed-phase
@@ -113,27 +139,14 @@ def _random(problem: Problem, precoder: str = "auto", tries: int = 1, chunk: int
     it at the same T).
 
     Draws come in chunks of ``chunk`` per channel (index b * n + j = draw j of channel b)."""
-    K, M = problem.num_users, problem.num_antennas
-    if precoder == "auto":
-        precoder = closed_form_name(K, M)
-    if not is_fixed_phase_precoder(precoder):
-        raise ValueError(f"precoder: expected 'auto', 'wmmse<T>' or one of {sorted(_CLOSED_FORM)}, got {precoder!r}")
+    precoder = _fixed_phase_name(precoder, problem.num_users, problem.num_antennas)
     if int(tries) < 1:
         raise ValueError(f"tries: must be >= 1, got {tries}")
-    B = problem.batch_size
     best_rate, best_F, best_theta = None, None, None
     for start in range(0, int(tries), int(chunk)):
         n = min(int(chunk), int(tries) - start)
-        rep = problem.repeat_interleave(n)
-        theta = initial_phases(rep, None, "random")
-        h = rep.h_eff(theta)
-        if precoder in ("zf", "zf_wf"):
-            _require_zf_feasible(h, precoder)
-        steps = unrolled_iterations(precoder)
-        F = unrolled_wmmse(h, steps) if steps is not None else _CLOSED_FORM[precoder](h)
-        rate, j = sum_rate(h, F, 1.0).view(B, n).max(-1)
-        pick = torch.arange(B, device=rate.device) * n + j
-        F, theta = F[pick], [t[pick] for t in theta]
+        theta = initial_phases(problem.repeat_interleave(n), None, "random")
+        rate, F, theta = _best_candidate(problem, theta, n, precoder)
         if best_rate is None:
             best_rate, best_F, best_theta = rate, F, theta
             continue
@@ -142,6 +155,21 @@ def _random(problem: Problem, precoder: str = "auto", tries: int = 1, chunk: int
         best_F = torch.where(better.view(-1, 1, 1), F, best_F)
         best_theta = [torch.where(better.view(-1, 1), a, b) for a, b in zip(theta, best_theta)]
     return _fixed(best_F, best_theta, info={"precoder": precoder, "tries": int(tries)})
+
+
+@register_solver("align")
+def _align(problem: Problem, rounds: int = 10, precoder: str = "wmmse") -> dict:
+    """Single-user alignment, best of K (:mod:`.alignment`): for every user, ``rounds`` rounds of "MRT to the
+    user, then align each hop to it" from theta = 1; the user whose phases give the best sum rate with
+    ``precoder`` (default the WMMSE solver; ``wmmse<T>``, closed forms, ``auto``) wins. K evaluations."""
+    if int(rounds) < 0:
+        raise ValueError(f"rounds: must be >= 0, got {rounds}")
+    K = problem.num_users
+    precoder = _fixed_phase_name(precoder, K, problem.num_antennas)
+    chains, _ = user_alignment(problem.H, problem.g, problem.w, int(rounds))  # I x [B, K, N_i]
+    theta = [c.reshape(-1, c.shape[-1]) for c in chains]  # index b * K + k, as repeat_interleave(K)
+    _, F, theta = _best_candidate(problem, theta, K, precoder)
+    return _fixed(F, theta, info={"precoder": precoder, "rounds": int(rounds)})
 
 
 # AO and the Riemannian reference take their options straight from their own signatures.

@@ -1,0 +1,56 @@
+"""Single-user alignment: the whole RIS chain focused on one user's beam (a classical heuristic, no learning).
+
+With the other hops fixed, the composite channel of user k is affine in the phases of hop i,
+h_k^T = theta_i^T G_k^(i) + (terms without theta_i), G_k^(i) = diag(l_k^(i)) R_i [N_i, M]
+(:func:`ris_thz.system.hop_factors`). For a BS beam v, |h_k^T v| is maximised over |theta_i| = 1 by
+theta_i = Proj_1(conj(G_k^(i) v)); with v = conj(h_k) (MRT to user k) every round of "MRT, then align hop 1, ...,
+hop I" never lowers the single-user gain ||h_k||^2 (block ascent; cf. Wu & Zhang 2019 for one hop).
+
+``solve("align")`` runs these rounds from theta = 1 for every user (batched as B * K chains) and keeps the
+user whose phases give the best sum rate with a fixed-phase precoder: K sum-rate evaluations per channel. At
+low SNR with strong LoS (``scenario=paper_aperture``: ~2 bit/s/Hz over 4 users) serving the best-aligned user
+is near the sum-rate optimum, so this is the yardstick a learned beamformer must beat there; with i.i.d.
+Rayleigh channels at high SNR (where the sum rate needs all users) it is weak. The GNN policy
+(:mod:`ris_thz.agents.gnn`) uses the same chains as features and as a candidate start.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import torch
+
+from ..system import cascaded_channel, hop_factors, project_unit_modulus
+
+Tensor = torch.Tensor
+
+
+def hop_user_factor(H: Sequence[Tensor], g: Tensor, phases: Sequence[Tensor], hop: int) -> Tensor:
+    """G_k^(i) of hop ``hop`` (0-based) with the other hops at ``phases``: [B, K, N_i, M]."""
+    R, L = hop_factors(H, g, phases, hop)
+    return L.unsqueeze(-1) * R.unsqueeze(-3)
+
+
+@torch.no_grad()
+def user_alignment(H: Sequence[Tensor], g: Tensor, w: Tensor, rounds: int) -> tuple[list[Tensor], Tensor]:
+    """Per user k, ``rounds`` rounds of single-user alignment from theta = 1 (module doc).
+
+    Args:
+        H: I tensors [B, N_1, M], [B, N_{i+1}, N_i]; g: [B, K, N_I]; w: [B, K, M] (any common scale).
+        rounds: alignment rounds (>= 0; 0 returns theta = 1).
+
+    Returns:
+        (phases: I tensors [B, K, N_i], unit modulus, chain k focused on user k;
+        gain [B, K]: ||h_k||^2 of user k under its own chain's phases, in the units of the inputs squared).
+    """
+    B, K, M = w.shape
+    Hr = [h.repeat_interleave(K, 0) for h in H]  # chain b * K + k = user k of channel b
+    gr, wr = g.reshape(B * K, 1, -1), w.reshape(B * K, 1, M)
+    theta = [torch.ones(B * K, h.shape[1], dtype=w.dtype, device=w.device) for h in H]
+    for _ in range(int(rounds)):
+        for i in range(len(H)):
+            G = hop_user_factor(Hr, gr, theta, i)[:, 0]  # [BK, N_i, M]
+            v = cascaded_channel(Hr, gr, wr, theta)[:, 0].conj()  # MRT to the chain's user
+            theta[i] = project_unit_modulus((G @ v.unsqueeze(-1)).squeeze(-1).conj())
+    gain = cascaded_channel(Hr, gr, wr, theta)[:, 0].abs().square().sum(-1).reshape(B, K)
+    return [t.reshape(B, K, -1) for t in theta], gain
