@@ -1,4 +1,4 @@
-"""`make bench` / `python -m benchmarks [channel env beamforming train]`: run the benchmark tables."""
+"""`make bench` / `python -m benchmarks [channel env beamforming train learners]`: run the benchmark tables."""
 
 from __future__ import annotations
 
@@ -8,7 +8,7 @@ import time
 
 import torch
 
-SUITES = ["channel", "beamforming", "env", "train"]
+SUITES = ["channel", "beamforming", "env", "train", "learners"]  # learners: ~13 min (S2, S3, online table)
 
 
 def main(argv: list[str]) -> None:

@@ -126,3 +126,19 @@ def test_policy_summary_reports_the_refined_policy_beside_full_ao():
                          schemes=["zf_wf"], policy_rate=start.sum_rate, policy_ms=0.0, single_rate=start.sum_rate,
                          tries=1, refine_steps=1, single_phases=start.phases, polish_iters=0)
     assert "policy_refined" not in off
+
+
+def test_summaries_state_what_the_ris_adds_over_theta_one():
+    from ris_thz.evaluation.schemes import format_table, scheme_rows, summarize
+
+    rows = []
+    for d, (ref, ao) in {5.0: (2.0, 5.0), 10.0: (1.0, 4.0)}.items():
+        rows += scheme_rows("zf_wf", torch.tensor([ref, ref]), bandwidth_hz=1e9, solve_time_ms=0.0, distance_m=d)
+        rows += scheme_rows("ao", torch.tensor([ao - 1, ao + 1]), bandwidth_hz=1e9, solve_time_ms=0.0, distance_m=d)
+    table = {(e["distance_m"], e["scheme"]): e for e in summarize(rows)}
+    assert abs(table[(5.0, "ao")]["ratio_to_theta_one"] - 2.5) < 1e-12  # per distance, against its own zf_wf
+    assert abs(table[(10.0, "ao")]["ratio_to_theta_one"] - 4.0) < 1e-12
+    assert table[(10.0, "zf_wf")]["theta_one_reference"] == "zf_wf"
+    assert "4.00x" in format_table(list(table.values()))
+    alone = summarize(scheme_rows("ao", torch.tensor([1.0]), bandwidth_hz=1e9, solve_time_ms=0.0))
+    assert "ratio_to_theta_one" not in alone[0]  # no reference, no ratio

@@ -108,18 +108,42 @@ def summarize(rows: Sequence[dict]) -> list[dict]:
                 "mean_solve_time_ms": sum(r["solve_time_ms"] for r in group) / n,
             }
         )
+    add_theta_one_ratios(out)
     return out
 
 
+THETA_ONE_SCHEMES = ("zf_wf", "rzf")  # fixed-phase closed forms, run with theta = 1 (phase_init="ones")
+
+
+def add_theta_one_ratios(summary: list[dict]) -> None:
+    """What the RIS adds: each entry's mean sum rate / that of the closed-form precoder with theta = 1
+    (``zf_wf``, else ``rzf``) at the same distance, as ``ratio_to_theta_one`` (absent without a reference)."""
+    for entry in summary:
+        at_d = {e["scheme"]: e for e in summary if e["distance_m"] == entry["distance_m"]}
+        ref = next((at_d[n] for n in THETA_ONE_SCHEMES if n in at_d and at_d[n]["mean_sum_rate"] > 0), None)
+        if ref is not None:
+            entry["ratio_to_theta_one"] = entry["mean_sum_rate"] / ref["mean_sum_rate"]
+            entry["theta_one_reference"] = ref["scheme"]
+
+
 def format_table(summary: Sequence[dict]) -> str:
-    head = f"{'d [m]':>7} {'scheme':<16} {'sum rate [bit/s/Hz]':>22} {'throughput [Gbps]':>20} {'ms/channel':>11}"
+    head = (f"{'d [m]':>7} {'scheme':<16} {'sum rate [bit/s/Hz]':>22} {'throughput [Gbps]':>20} {'ms/channel':>11}"
+            f" {'x theta=1':>10}")
     lines = [head, "-" * len(head)]
+    refs = set()
     for s in summary:
         d = "-" if s["distance_m"] is None else f"{s['distance_m']:.1f}"
+        ratio = f"{s['ratio_to_theta_one']:>9.2f}x" if "ratio_to_theta_one" in s else f"{'-':>10}"
+        refs.add(s.get("theta_one_reference"))
         lines.append(
             f"{d:>7} {s['scheme']:<16} {s['mean_sum_rate']:>13.3f} ± {s['ci95_sum_rate']:<6.3f}"
             f" {s['mean_throughput_gbps']:>12.3f} ± {s['ci95_throughput_gbps']:<6.3f} {s['mean_solve_time_ms']:>10.2f}"
+            f" {ratio}"
         )
+    refs.discard(None)
+    if refs:
+        lines.append(f"x theta=1: what the RIS phases add, mean sum rate / {' or '.join(sorted(refs))} with theta = 1 "
+                     "at the same distance")
     return "\n".join(lines)
 
 
