@@ -6,6 +6,10 @@
 # K=32 > M=8 makes ZF infeasible: the K=32 panels use RZF without RIS (named in the legend) and add WMMSE
 # without RIS, so that AO's WMMSE precoder is not mistaken for a RIS gain; the K=4 panels are the feasible
 # variant with the paper's full-digital ZF.
+# DRL curves (method ${figure.drl_method} = policy): ONE held-out policy per (panel, curve), trained on fresh
+# channels at figure.policy.distance (10 m) and evaluated (single deterministic action) on the same seeded
+# channels as the classical curves at EVERY distance; the other distances are out of distribution for it.
+# figure.drl_method=drl brings back the former form: one online DDPG run per distance of figure.drl_distances.
 antennas: 8
 ris_elements: 128
 users: 32
@@ -15,9 +19,19 @@ figure:
   kind: distance
   paper_ref: fig:comparison
   title: "Total throughput vs transmission distance (M=8, N_i=128)"
-  distances: [1, 2.5, 5, 10, 15, 20]   # quick scale (paper scale: 1..20 m in 1 m steps, below)
-  drl_distances: [1, 10, 20]            # quick scale: DRL only here (one online run per distance)
+  distances: [1, 2.5, 5, 10, 15, 20]   # quick scale, every curve (paper scale: 1..20 m in 1 m steps, below)
+  drl_distances: [1, 10, 20]            # figure.drl_method=drl only: one online DDPG run per distance
   num_channels: 8
+  policy:                               # the DRL curves (method policy)
+    distance: 10                        # training distance [m]; keep it in `distances` at every scale
+    # the learner: critic-free exact sum-rate policy on the GNN (README "Learned beamformers"); the env's
+    # observation / whitening are unused by the GNN (it reads the raw channels), cascaded + none keep them cheap
+    overrides: [agent=sumrate, network=gnn, env.observation=cascaded, env.normalization=none]
+    scales:                             # updates = episodes x episode_steps, each on num_envs fresh channels
+      smoke: [num_envs=4, budget.episodes=1, budget.episode_steps=2, network.hidden=16, network.refine_steps=0,
+              network.user_chains=0]
+      quick: [num_envs=32, budget.episodes=1, budget.episode_steps=25]
+      paper: [num_envs=128, budget.episodes=3, budget.episode_steps=100]   # the README's measured recipe
   solver_options:
     ao: {restarts: 1, max_iters: 20}
   panels:
@@ -27,16 +41,16 @@ figure:
         - {label: "RZF without RIS (ZF infeasible for K>M)", method: rzf, overrides: [hop=0]}
         - {label: "WMMSE without RIS (reference)", method: wmmse, overrides: [hop=0]}
         - {label: "AO, single hop", method: ao, overrides: [hop=1]}
-        - {label: "DRL, single hop", method: drl, overrides: [hop=1]}
-        - {label: "DRL, two hops", method: drl, overrides: [hop=2]}
+        - {label: "DRL, single hop", method: "${figure.drl_method}", overrides: [hop=1]}
+        - {label: "DRL, two hops", method: "${figure.drl_method}", overrides: [hop=2]}
         - {label: "AO, two hops (reference)", method: ao, overrides: [hop=2]}
     - label: "K=4 (feasible variant), scenario=paper"
       overrides: [users=4, scenario=paper]
       curves: &curves_k4
         - {label: "ZF without RIS", method: zf, overrides: [hop=0]}
         - {label: "AO, single hop", method: ao, overrides: [hop=1]}
-        - {label: "DRL, single hop", method: drl, overrides: [hop=1]}
-        - {label: "DRL, two hops", method: drl, overrides: [hop=2]}
+        - {label: "DRL, single hop", method: "${figure.drl_method}", overrides: [hop=1]}
+        - {label: "DRL, two hops", method: "${figure.drl_method}", overrides: [hop=2]}
         - {label: "AO, two hops (reference)", method: ao, overrides: [hop=2]}
     - label: "K=32 (stated setting), scenario=paper_aperture"
       overrides: [users=32, scenario=paper_aperture]

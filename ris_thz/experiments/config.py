@@ -3,9 +3,16 @@
 A figure is a grid of *panels* x *curves*; each panel and each curve is a list of ordinary Hydra overrides
 applied on top of the figure's settings (``users=32``, ``scenario=paper_aperture``, ``hop=1`` ...), so every
 point of a figure is literally "the figures config + these overrides" and can be reproduced on the command line
-of ``ris_thz.train`` / ``ris_thz.evaluate``. A curve's ``method`` is a classical scheme name from
-:mod:`ris_thz.beamforming` (solved by :func:`ris_thz.evaluation.run_schemes`) or ``drl`` (a training run of
-:func:`ris_thz.training.run` with the figure's ``drl_overrides``).
+of ``ris_thz.train`` / ``ris_thz.evaluate``. A curve's ``method`` is
+
+* a classical scheme name from :mod:`ris_thz.beamforming` (solved by :func:`ris_thz.evaluation.run_schemes`);
+* ``policy`` (distance figures): ONE ``mode=heldout`` training run of :func:`ris_thz.training.run` per
+  (panel, curve) at ``figure.policy.distance``, whose single action is then evaluated at every distance;
+* ``drl``: ``mode=online`` training runs with the figure's ``drl_overrides`` (distance figures: one per distance
+  of ``drl_distances``; steps / cdf figures: one per seed).
+
+The distance figures write their DRL curves as ``method: ${figure.drl_method}``, so ``figure.drl_method=drl``
+on the command line brings back the per-distance online runs.
 
 ``FiguresConfig`` extends :class:`ris_thz.config.TrainConfig`, so every training key (``agent``, ``budget``,
 ``env`` ...) is valid here and the DRL runs are the figure config minus the figure-only keys.
@@ -30,7 +37,7 @@ class CurveSpec:
     """One line of a figure."""
 
     label: str = MISSING  # legend text (say it when a scheme substitutes another one)
-    method: str = MISSING  # a ris_thz.beamforming scheme name, or "drl"
+    method: str = MISSING  # a ris_thz.beamforming scheme name, "policy" or "drl"
     overrides: list[str] = field(default_factory=list)  # Hydra overrides, e.g. [hop=1]
 
 
@@ -44,6 +51,15 @@ class PanelSpec:
 
 
 @dataclass
+class PolicySpec:
+    """``method: policy`` curves: one held-out policy per (panel, curve), evaluated at every distance."""
+
+    distance: Optional[float] = None  # training distance [m]; None -> the config's `distance` (10 m)
+    overrides: list[str] = field(default_factory=list)  # the learner, e.g. [agent=sumrate, network=gnn]
+    scales: dict[str, list[str]] = field(default_factory=dict)  # scale -> its budget, applied after `overrides`
+
+
+@dataclass
 class FigureConfig:
     """One of the paper's figures (``conf/experiment/<name>.yaml`` fills it in)."""
 
@@ -54,7 +70,9 @@ class FigureConfig:
     panels: list[PanelSpec] = field(default_factory=list)
     # distance figures
     distances: list[float] = field(default_factory=list)  # classical schemes are solved at every one
-    drl_distances: list[float] = field(default_factory=list)  # DRL runs here only (empty: at every distance)
+    drl_distances: list[float] = field(default_factory=list)  # method=drl runs here only (empty: every distance)
+    drl_method: str = "policy"  # what ${figure.drl_method} curves use: policy (one held-out policy) | drl (online)
+    policy: PolicySpec = field(default_factory=PolicySpec)  # method=policy curves (every distance of `distances`)
     num_channels: int = 32  # held-out channels per distance, seed `seed + budget.eval_seed_offset` (same set for every curve)
     threshold_gbps: float = 1.0  # coverage threshold
     bootstrap: int = 1000  # resamples for the coverage CIs

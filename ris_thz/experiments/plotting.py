@@ -1,7 +1,9 @@
 """PNG figures drawn from a figure dir's CSV + ``figure.json`` only (never from in-memory results).
 
 * ``distance``: throughput [Gbps] vs distance [m], log y axis, mean over channels with its 95 % CI band
-  (:func:`ris_thz.evaluation.summarize`), the 1 Gbps coverage threshold, one subplot per panel.
+  (:func:`ris_thz.evaluation.summarize`), the 1 Gbps coverage threshold, one subplot per panel; where a panel
+  has ``method: policy`` curves, a vertical dash-dot line marks the policies' training distance (every other
+  distance is out of distribution for them).
 * ``steps``: instant reward (thin) and running-average reward (thick) vs training step, mean over seeds with
   the min-max range over seeds as band.
 * ``cdf``: empirical CDF of the average reward, pooled over seeds, with the min-max envelope of the per-seed
@@ -98,7 +100,15 @@ def plot_distance(meta: dict, rows: list[dict], path: Path) -> Path:
     many = max(len(summary[p]) for p in panels) > 6  # legend in two columns below the axes
     fig, axes = plt.subplots(nrows, ncols, figsize=(6.2 * ncols, (5.6 if many else 4.4) * nrows), squeeze=False)
     threshold = float(fig_spec.get("threshold_gbps", 1.0))
+    policy = meta.get("policy") or {}
+    policy_panels = {r["panel"] for r in rows if r.get("method") == "policy"}
     for ax, panel in zip(axes.flat, panels):
+        if panel in policy_panels and "distance_m" in policy:
+            ax.axvline(float(policy["distance_m"]), color="0.45", lw=0.8, ls="-.")
+            ax.annotate(f"DRL policies trained at d = {float(policy['distance_m']):g} m", fontsize=6, color="0.3",
+                        xy=(float(policy["distance_m"]), 1.0), xycoords=("data", "axes fraction"),
+                        xytext=(2, -4), textcoords="offset points", rotation=90, rotation_mode="anchor",
+                        ha="right", va="top")  # reads upwards, hanging right of the line from the top
         colours = curve_colours(list(summary[panel]))
         handles = {}
         for curve, items in summary[panel].items():
@@ -126,7 +136,10 @@ def plot_distance(meta: dict, rows: list[dict], path: Path) -> Path:
     for ax in list(axes.flat)[len(panels):]:
         ax.axis("off")
     n = int(max(r["channel"] for r in rows)) + 1
-    fig.suptitle(f"{fig_spec['title']}\n(mean over {n} channels, band: 95 % CI; scale={meta['scale']})", fontsize=10)
+    note = (f"; DRL: one held-out policy per curve trained at {float(policy['distance_m']):g} m, other distances "
+            "out of distribution" if policy_panels and "distance_m" in policy else "")
+    fig.suptitle(f"{fig_spec['title']}\n(mean over {n} channels, band: 95 % CI; scale={meta['scale']}{note})",
+                 fontsize=10)
     return save_figure(fig, path)
 
 

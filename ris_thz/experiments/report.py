@@ -121,11 +121,47 @@ def families(curves) -> list[str]:
     return [f for f in FAMILIES if any(family(c) == f for c in curves)]
 
 
+def uses_policy(meta: dict) -> bool:
+    """Whether the figure's DRL curves are trained held-out policies (``method: policy``)."""
+    curves = [c for p in meta.get("figure", {}).get("panels", []) for c in p.get("curves", [])]
+    return bool(meta.get("policy")) and any(c.get("method") == "policy" for c in curves)
+
+
+def policy_budget(policy: dict) -> str:
+    """``held-out policy, 25 updates x 32 ch at 10 m``: how the figure's policies were trained."""
+    updates = int(policy["episodes"]) * int(policy["episode_steps"])
+    return f"held-out policy, {updates} updates x {policy['num_envs']} ch at {policy['distance_m']:g} m"
+
+
 def drl_budget(meta: dict) -> str:
-    """``40 steps`` (or ``3x40 steps``): how long each DRL run trained."""
+    """``40 steps`` (or ``3x40 steps``): how long each DRL run trained; for policy curves
+    :func:`policy_budget`."""
+    if uses_policy(meta):
+        return policy_budget(meta["policy"])
     b = meta.get("budget", {})
     steps, episodes = b.get("episode_steps", "?"), b.get("episodes", 1)
     return f"{steps} steps" if episodes == 1 else f"{episodes}x{steps} steps"
+
+
+def policy_line(meta: dict) -> str:
+    """The report's description of the ``method: policy`` curves: learner, budget, training distance, and that
+    every other distance is out of distribution for the policy."""
+    pol, spec = meta["policy"], meta["figure"]
+    net = pol["network"]
+    arch = (f"network `{net.get('name', net.get('kind'))}` (kind {net.get('kind')}"
+            + (f", width {net['hidden']}" if "hidden" in net else "") + ")")
+    others = [d for d in spec["distances"] if float(d) != float(pol["distance_m"])]
+    grid = ("" if pol["in_grid"] else
+            f" (the training distance is not one of the plotted distances, so every plotted point is out of "
+            f"distribution)")
+    return (f"- DRL curves: ONE held-out policy per (panel, curve), `agent={pol['agent']}` ({pol['algorithm']}), "
+            f"{arch}, action mode `{pol['action_mode']}` (precoder `{pol['phases_precoder']}`), trained "
+            f"(`ris_thz.training.run`, mode `heldout`: fresh channels at every update, seed {pol['seed']}) for "
+            f"{pol['episodes']} x {pol['episode_steps']} updates on {pol['num_envs']} channels each **at d = "
+            f"{pol['distance_m']:g} m only**{grid}; the curve is that checkpoint's single deterministic action "
+            f"(`evaluate_policy`, 1 step, no noise) on the same seeded channels as the classical curves at every "
+            f"distance, {spec['num_channels']} channels per distance. **At d = {', '.join(f'{d:g}' for d in others)} m "
+            f"the channels are out of distribution for the policy** (another path loss than it was trained on).")
 
 
 def family_claim(meta: dict, text: str, judged: dict[str, tuple[str, str]]) -> dict:
@@ -358,19 +394,23 @@ def figure_section(fig_dir: Path) -> tuple[str, list[dict]]:
     action = (f"action mode `{env['action_mode']}`"
               + (f" (actor outputs the phases, precoder `{env.get('phases_precoder')}` in closed form)"
                  if env["action_mode"] == "phases" else " (actor outputs F and every Phi_i, the paper's)"))
-    drl_line = (f"- DRL: DDPG `agent={agent['name']}` (gamma {agent['gamma']}, `ris_thz.train.run`), "
+    drl_line = (f"- DRL: DDPG `agent={agent['name']}` (gamma {agent.get('gamma', '?')}, `ris_thz.train.run`), "
                 f"mode `{meta['mode']}` (learns on the evaluation channel set "
                 f"itself; result per channel = best feasible action within the budget), budget "
                 f"{b['episodes']} episode(s) x {b['episode_steps']} steps, {b['init_random_frames']} random frames, "
                 f"networks actor {meta['network']['actor_hidden']} / critic {meta['network']['critic_hidden']}, "
                 f"{action}, init `{env['init']}`")
+    curves = [c for p in spec.get("panels", []) for c in p.get("curves", [])]
     if spec["kind"] == "distance":
         drl_d = spec.get("drl_distances") or spec.get("distances")
         drl_line += (f"; one run per distance at d = {drl_d} m (classical schemes at d = {spec['distances']} m), "
                      f"{spec['num_channels']} channels per distance")
     else:
         drl_line += f"; seeds {spec['seeds']}, {spec['num_channels']} online channels"
-    lines.append(drl_line)
+    if spec["kind"] != "distance" or any(c.get("method") == "drl" for c in curves):
+        lines.append(drl_line)
+    if spec["kind"] == "distance" and uses_policy(meta):
+        lines.append(policy_line(meta))
     if spec.get("solver_options"):
         lines.append(f"- classical solver options: `{spec['solver_options']}`")
     for note in spec.get("notes", []):
@@ -402,8 +442,13 @@ and this file without re-running anything with `python -m ris_thz.figures replot
   attenuated by 40 dB) is the physically motivated alternative where the RIS chain matters.
 - The paper's K=32 > M=8 makes zero forcing infeasible; the K=32 panels substitute RZF (named in the legend),
   and K=4 panels are the feasible variant with the paper's ZF.
-- DRL at quick scale is a few hundred env steps per run on 2 shared CPU cores, against the paper's 5000 x 20000:
-  read DRL curves as "what a short online DDPG run finds", not as the paper's converged agent.
+- The distance figures' DRL curves are one held-out policy per curve (the learner of `figure.policy`), trained
+  at a single distance (10 m) on fresh channels and then run, one deterministic action per channel, on the same
+  channels as the classical curves at every distance: only the training distance is in distribution, every other
+  point shows how the policy carries over to a different path loss. At quick scale each policy gets a few dozen
+  updates on 2 shared CPU cores. The reward figures (fig_power, fig_lr, fig_cdf) are online DDPG runs of a few
+  hundred env steps, against the paper's 5000 x 20000: read them as "what a short online DDPG run finds", not as
+  the paper's converged agent.
 - fig_settings and fig_rician draw an AO reference curve (dashed, same colour) next to every DRL curve, with the
   same overrides on the same channels; their claims are judged on both families and the verdict names the family
   ("holds (AO) / does not hold (DRL, 40 steps)"): AO says what the physics allows, DRL what the short run found.

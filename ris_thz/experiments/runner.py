@@ -3,10 +3,20 @@
 Three figure kinds, three CSVs (the plotting and report code read only these files and ``figure.json``):
 
 * ``distance`` -> ``results.csv``: one row per panel x curve x distance x channel (``throughput_gbps``...).
-  Classical curves: :func:`ris_thz.evaluation.run_schemes` on :func:`ris_thz.evaluation.heldout_channels`.
-  DRL curves: one ``mode=online`` run of :func:`ris_thz.training.run` per distance; it learns on exactly the same
-  seeded channel set (``seed + budget.eval_seed_offset``, ``budget.eval_channels = figure.num_channels``) and its
-  per-channel result is the best feasible action found within the budget (``checkpoint.pt``'s tracker).
+  Every curve of a (panel, curve) setting sees the same seeded channels per distance:
+  :func:`ris_thz.evaluation.heldout_channels` with seed ``seed + budget.eval_seed_offset`` and
+  ``figure.num_channels`` draws of the curve's scenario at that distance.
+  Classical curves (a scheme name): :func:`ris_thz.evaluation.run_schemes` on them.
+  ``method: policy`` curves: ONE ``mode=heldout`` run of :func:`ris_thz.training.run` per (panel, curve), trained
+  on fresh channels at ``figure.policy.distance`` (null: the config's ``distance``) with the learner and budget of
+  ``figure.policy.overrides`` + ``figure.policy.scales[scale]``, into ``policy/<panel>/<curve>/``; then that
+  checkpoint's single deterministic action (:func:`ris_thz.training.evaluate_policy`, ``refine_steps=1``,
+  ``noise_sigma=0``) on the channels of *every* distance of ``figure.distances`` (other distances than the
+  training one are out of distribution for the policy; the sizes M, K, I, N_i are the training run's).
+  ``method: drl`` curves (the former form, still selectable): one ``mode=online`` run per distance of
+  ``figure.drl_distances``; it learns on exactly the same seeded channel set (``budget.eval_channels =
+  figure.num_channels``) and its per-channel result is the best feasible action found within the budget
+  (``checkpoint.pt``'s tracker).
 * ``steps`` -> ``curves.csv``: the training reward curves (``metrics.csv`` of each run), one row per
   panel x curve x seed x step with the instant reward and the running average (paper eq. Prob:Stepsize1).
 * ``cdf`` -> ``samples.csv``: the values whose CDF is drawn (the average reward at every step of each run:
@@ -96,11 +106,21 @@ def compose_figure(name: str, scale: str, cli_overrides: list[str] = ()) -> Dict
     return compose(base + scale_overrides(cfg, scale, cli_overrides) + list(cli_overrides))
 
 
-def scale_overrides(cfg: DictConfig, scale: str, cli_overrides) -> list[str]:
+def scale_overrides(cfg: DictConfig, scale: str, cli_overrides, app: bool = True) -> list[str]:
     """``budget=<scale>`` (unless the command line picks a budget), the app's ``scale_overrides[scale]`` (every
-    figure) and the figure's own ``figure.scales[scale]``, in that order."""
+    figure; skipped with ``app=False``) and the figure's own ``figure.scales[scale]``, in that order."""
     out = [] if any(o.startswith("budget=") for o in cli_overrides) else [f"budget={scale}"]
-    return out + list(cfg.scale_overrides.get(scale, [])) + list(cfg.figure.scales.get(scale, []))
+    if app:
+        out += list(cfg.scale_overrides.get(scale, []))
+    return out + list(cfg.figure.scales.get(scale, []))
+
+
+def policy_base(cfg: DictConfig, name: str, scale: str, cli_overrides) -> list[str]:
+    """The overrides a ``method: policy`` training run starts from: the figure's, without the app's
+    ``scale_overrides`` (they size the online DDPG runs: MLP widths, a few dozen steps); the policy's learner and
+    budget come from ``figure.policy`` (:func:`policy_overrides`)."""
+    return ([f"+experiment={name}", f"scale={scale}"] + scale_overrides(cfg, scale, cli_overrides, app=False)
+            + list(cli_overrides))
 
 
 def tasks(fig) -> list[tuple[int, Any, Any]]:
@@ -159,8 +179,54 @@ def run_drl(cfg: DictConfig, out_dir: Path, *, distance: float | None, seed: int
     return {"best_sum_rate": best, "metrics": metrics}
 
 
+# ---- held-out policies (method: policy) ---------------------------------------------------------------
+POLICY = "policy"  # the curve method: one trained held-out policy per (panel, curve), evaluated at every distance
+
+
+def policy_overrides(fig, scale: str) -> list[str]:
+    """What a policy training run adds to its (panel, curve) config: ``figure.policy.overrides`` (the learner),
+    then ``figure.policy.scales[scale]`` (its budget at this scale)."""
+    return list(fig.policy.overrides) + list(fig.policy.scales.get(scale, []))
+
+
+def policy_distance(fig, cfg: DictConfig) -> float:
+    """The policy's training distance: ``figure.policy.distance``, or the config's ``distance`` (10 m) when null."""
+    return float(cfg.distance if fig.policy.distance is None else fig.policy.distance)
+
+
+def policy_run_dir(out: Path, panel, curve) -> Path:
+    return Path(out) / POLICY / slug(panel.label) / slug(curve.label)
+
+
+def train_policy(cfg: DictConfig, out_dir: Path, *, distance: float, seed: int, num_channels: int) -> dict:
+    """One ``mode=heldout`` training run at ``distance`` (fresh channels every update) into ``out_dir``.
+
+    Its own held-out evaluation (``summary.json``) is the single action on ``num_channels`` draws of seed
+    ``seed + budget.eval_seed_offset`` at the training distance, i.e. the figure's channels at that distance.
+    Returns the run's summary dict.
+    """
+    from ..training import run as train_run
+
+    extra: dict[str, Any] = {"mode": "heldout", "seed": int(seed), "distance": float(distance),
+                             "budget.eval_channels": int(num_channels), "budget.eval_refine_steps": 1,
+                             "eval_schemes": []}
+    return train_run(train_config(cfg, extra), out_dir, progress=False)
+
+
+def policy_rows(run_dir: Path, channels, *, bandwidth_hz: float, distance_m: float, device) -> list[dict]:
+    """results.csv rows of the trained policy's single deterministic action on ``channels``."""
+    from ..training import evaluate_policy
+
+    t0 = time.perf_counter()
+    rate = evaluate_policy(run_dir, channels, refine_steps=1, noise_sigma=0.0, device=device)[0]
+    ms = 1e3 * (time.perf_counter() - t0) / channels.batch_size
+    return scheme_rows(POLICY, rate, bandwidth_hz=bandwidth_hz, solve_time_ms=ms, distance_m=distance_m)
+
+
 # ---- the three kinds --------------------------------------------------------------------------------
-def run_distance(base: list[str], cfg: DictConfig, out: Path, bar) -> list[dict]:
+def run_distance(base: list[str], cfg: DictConfig, out: Path, bar, pbase: list[str] | None = None) -> list[dict]:
+    """results.csv rows of a distance figure; ``pbase``: the overrides policy runs start from
+    (:func:`policy_base`; None -> ``base``)."""
     fig = cfg.figure
     device = resolve_device(cfg.device)
     drl_d = [float(d) for d in (fig.drl_distances or fig.distances)]
@@ -171,8 +237,16 @@ def run_distance(base: list[str], cfg: DictConfig, out: Path, bar) -> list[dict]
         pcfg = compose(overrides)
         save_point_config(out, panel, curve, pcfg)
         scenario = as_scenario_config(pcfg.scenario)
-        channel_seed = heldout_seed(pcfg)  # the online DRL runs' channel set
+        channel_seed = heldout_seed(pcfg)  # every curve's channel set (and the online DRL runs')
         distances = drl_d if curve.method == "drl" else [float(d) for d in fig.distances]
+        if curve.method == POLICY:  # trained once, then evaluated at every distance below
+            run_dir = policy_run_dir(out, panel, curve)
+            d_train = policy_distance(fig, pcfg)
+            bar.set_postfix_str(f"{panel.label[:30]} | {curve.label[:28]} | training at d={d_train:g} m")
+            train_policy(compose(list(pbase if pbase is not None else base) + list(panel.overrides)
+                                 + list(curve.overrides) + policy_overrides(fig, cfg.scale)),
+                         run_dir, distance=d_train, seed=int(pcfg.seed), num_channels=int(fig.num_channels))
+            bar.update(1)
         for d in distances:
             bar.set_postfix_str(f"{panel.label[:30]} | {curve.label[:28]} | d={d:g} m")
             sc = dataclasses.replace(scenario, distance_m=d)
@@ -186,8 +260,11 @@ def run_distance(base: list[str], cfg: DictConfig, out: Path, bar) -> list[dict]
                 new = scheme_rows("drl", rate, bandwidth_hz=sc.bandwidth_hz, solve_time_ms=ms, distance_m=d)
             else:
                 channels = heldout_channels(sc, int(fig.num_channels), channel_seed, device)
-                new = run_schemes(channels, [curve.method], power=tx_power_w(sc), bandwidth_hz=sc.bandwidth_hz,
-                                  solver_options=options, seed=channel_seed, distance_m=d)
+                if curve.method == POLICY:
+                    new = policy_rows(run_dir, channels, bandwidth_hz=sc.bandwidth_hz, distance_m=d, device=device)
+                else:
+                    new = run_schemes(channels, [curve.method], power=tx_power_w(sc), bandwidth_hz=sc.bandwidth_hz,
+                                      solver_options=options, seed=channel_seed, distance_m=d)
             for r in new:
                 r.update(panel=panel.label, curve=curve.label, method=curve.method)
             rows += new
@@ -222,6 +299,7 @@ def count_units(fig) -> int:
     for _, _, curve in tasks(fig):
         if fig.kind == "distance":
             n += len(fig.drl_distances or fig.distances) if curve.method == "drl" else len(fig.distances)
+            n += int(curve.method == POLICY)  # its one training run
         else:
             n += len(fig.seeds)
     return n
@@ -232,8 +310,32 @@ def save_point_config(out: Path, panel, curve, cfg: DictConfig) -> None:
                       OmegaConf.to_yaml(cfg, resolve=True))
 
 
-def figure_meta(cfg: DictConfig, wall_s: float) -> dict:
-    """What the plot and the report need besides the CSV: the figure spec and the modelling assumptions."""
+def policy_meta(cfg: DictConfig, pbase: list[str]) -> dict | None:
+    """The policy curves' training set-up (learner, budget, training distance) for the plot and the report, from
+    the figure's first ``method: policy`` curve (every policy curve shares ``figure.policy``); None without one.
+    Computed from the configs, not from a run, so that every part of a multirun records the same."""
+    from ..config import effective_config
+
+    fig = cfg.figure
+    first = next(((p, c) for p in fig.panels for c in p.curves if c.method == POLICY), None)
+    if first is None:
+        return None
+    panel, curve = first
+    pcfg = compose(list(pbase) + list(panel.overrides) + list(curve.overrides) + policy_overrides(fig, cfg.scale))
+    d_train = policy_distance(fig, pcfg)
+    tc = effective_config(train_config(pcfg, {"mode": "heldout", "distance": d_train}))
+    net = OmegaConf.to_container(tc.network, resolve=True)
+    return {"distance_m": d_train, "in_grid": d_train in [float(d) for d in fig.distances],
+            "mode": "heldout", "agent": str(tc.agent.name), "algorithm": str(tc.agent.algorithm),
+            "network": net, "action_mode": str(tc.env.action_mode), "phases_precoder": str(tc.env.phases_precoder),
+            "episodes": int(tc.budget.episodes), "episode_steps": int(tc.budget.episode_steps),
+            "num_envs": int(tc.num_envs), "seed": int(tc.seed),
+            "overrides": policy_overrides(fig, cfg.scale)}
+
+
+def figure_meta(cfg: DictConfig, wall_s: float, pbase: list[str]) -> dict:
+    """What the plot and the report need besides the CSV: the figure spec, the modelling assumptions and the
+    policy curves' training set-up (``pbase``: :func:`policy_base`)."""
     fig = OmegaConf.to_container(cfg.figure, resolve=True)
     panels = []
     for panel in cfg.figure.panels:
@@ -251,7 +353,8 @@ def figure_meta(cfg: DictConfig, wall_s: float) -> dict:
             "network": OmegaConf.to_container(cfg.network, resolve=True),
             "env": {**agent_env_keys(cfg), "init": cfg.env.init},
             "agent": {k: cfg.agent[k] for k in ("name", "algorithm", "gamma", "batch_size") if k in cfg.agent},
-            "mode": cfg.mode, "wall_s": wall_s, "csv": CSV_NAMES[cfg.figure.kind]}
+            "mode": cfg.mode, "wall_s": wall_s, "csv": CSV_NAMES[cfg.figure.kind],
+            "policy": policy_meta(cfg, pbase) if cfg.figure.kind == "distance" else None}
 
 
 def cfg_overrides(cfg: DictConfig) -> list[str]:
@@ -268,14 +371,17 @@ def run_figure(name: str, scale: str, out_root: Path, cli_overrides: list[str] =
     fig = cfg.figure
     if fig.kind not in KINDS:
         raise ValueError(f"figure.kind: expected one of {list(KINDS)}, got {fig.kind!r}")
+    if fig.drl_method not in (POLICY, "drl"):
+        raise ValueError(f"figure.drl_method: expected 'policy' or 'drl', got {fig.drl_method!r}")
     base = [f"+experiment={name}", f"scale={scale}"] + scale_overrides(cfg, scale, cli_overrides) + list(cli_overrides)
+    pbase = policy_base(cfg, name, scale, cli_overrides)
     out = Path(out_root) / name
     out.mkdir(parents=True, exist_ok=True)
     write_text_atomic(out / "config.yaml", OmegaConf.to_yaml(cfg, resolve=True))
     t0 = time.perf_counter()
     with tqdm(total=count_units(fig), desc=name, disable=not progress, dynamic_ncols=True) as bar:
         if fig.kind == "distance":
-            rows = run_distance(base, cfg, out, bar)
+            rows = run_distance(base, cfg, out, bar, pbase)
         else:
             rows = run_training_curves(base, cfg, out, bar)
     wall = time.perf_counter() - t0
@@ -283,7 +389,7 @@ def run_figure(name: str, scale: str, out_root: Path, cli_overrides: list[str] =
     write_csv(out / (CSV_NAMES[fig.kind] + suffix), CSV_FIELDS[fig.kind], rows)
     with open_dict(cfg):
         cfg._overrides_ = base
-    meta = figure_meta(cfg, wall)
+    meta = figure_meta(cfg, wall, pbase)
     write_json_atomic(out / "figure.json", meta)
     if cfg.scenario_plots:
         plot_scenarios(base, cfg, out)
