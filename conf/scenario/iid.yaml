@@ -7,5 +7,6 @@ num_hops: ${hop}
 users: ${users}
 antennas: ${antennas}
 ris_elements: ${ris_elements}
-snr_db: 30.0
+snr_db: 30.0        # P_t / sigma^2 in dB
+direct_link: true   # false: w = 0 exactly (no BS-user link; experiment=huang2020)
 dtype: complex64
