@@ -1,10 +1,10 @@
 # python -m ris_thz.evaluate scenario=paper hop=1 schemes=[zf_no_ris,method2,ao,rcg] distances=[5,10,15]
 defaults:
   - evaluate_schema
-  - scenario: paper
+  - scenario: paper_aperture   # as `make train`; scenario=paper: the literal reading
   - _self_
 
-hop: 1
+hop: 2            # I, as `make train` (a checkpoint= run needs its own sizes)
 users: 4
 antennas: 8
 ris_elements: 64

@@ -1,7 +1,7 @@
 # python -m ris_thz.train [hop=2 users=32 ...]   — defaults below, short keys are the paper's symbols.
 defaults:
   - train_schema
-  - scenario: paper
+  - scenario: paper_aperture   # the RIS carries the link here (aperture elements, blocked direct path); scenario=paper: the literal reading
   - env: default
   - agent: ddpg
   - network: small      # 128 x 128: `make train` in ~4 min on 2 cores; network=paper (512) for budget=paper
