@@ -35,12 +35,12 @@ def _split(env, action):
 
 @pytest.mark.parametrize("mode", ["phases", "full"])
 @pytest.mark.parametrize("hops", [1, 2])
-@pytest.mark.parametrize("head,refine,chains", [("both", 0, 0), ("linear", 0, 0), ("beam", 2, 0), ("both", 2, 2)])
-def test_permuting_users_permutes_the_outputs(mode, hops, head, refine, chains):
+@pytest.mark.parametrize("head,refine,chains,rates", [("both", 0, 0, False), ("linear", 0, 0, False), ("beam", 2, 0, False), ("both", 2, 2, False), ("both", 2, 2, True)])
+def test_permuting_users_permutes_the_outputs(mode, hops, head, refine, chains, rates):
     torch.manual_seed(0)
     env = make_env(make_cfg(hops=hops, action_mode=mode, layout="interleaved" if hops == 2 else "blocks"))
     actor = make_gnn_actor(env, dict(hidden=32, layers=2, phase_head=head, refine_steps=refine,
-                                        user_chains=chains))
+                                        user_chains=chains, chain_rates=rates))
     td = env.reset()
     actor.train()
     actor(td.clone())  # fits the input scales
@@ -50,10 +50,13 @@ def test_permuting_users_permutes_the_outputs(mode, hops, head, refine, chains):
     b = actor(_permute_users(td, perm)).get("action")
     Fa, ta = _split(env, a)
     Fb, tb = _split(env, b)
+    # chain_rates: the sharp selection (beta 10 on log rates) amplifies float32 round-off of the permuted sums
+    # to ~1e-4; a real equivariance error is O(1)
+    tol = dict(rtol=1e-3, atol=1e-3) if rates else dict(rtol=1e-4, atol=1e-5)
     for x, y in zip(ta, tb):
-        torch.testing.assert_close(x, y, rtol=1e-4, atol=1e-5)  # phases invariant
+        torch.testing.assert_close(x, y, **tol)  # phases invariant
     if mode == "full":
-        torch.testing.assert_close(Fb, Fa[..., perm], rtol=1e-4, atol=1e-5)  # F columns permuted
+        torch.testing.assert_close(Fb, Fa[..., perm], **tol)  # F columns permuted
     # and the output really depends on the channel (not a constant)
     other = env.reset()
     assert not torch.allclose(actor(other.clone()).get("action"), a)
@@ -141,3 +144,9 @@ def _short_training(steps):
     print(f"learned {learned:.3f}  zf_wf {zf:.3f}  rzf {rz:.3f}  random+rzf {rand:.3f}  wmmse2 theta=1 "
           f"{same_precoder:.3f}")
     assert learned > 1.2 * max(zf, rz, rand, same_precoder), (learned, zf, rz, rand, same_precoder)
+
+
+def test_chain_rates_need_user_chains():
+    env = make_env(make_cfg())
+    with pytest.raises(ValueError, match="chain_rates"):
+        make_gnn_actor(env, dict(hidden=8, refine_steps=1, user_chains=0, chain_rates=True))

@@ -60,3 +60,18 @@ def test_align_solver_is_the_best_user_of_its_chains_brute_force():
         solve("align", ch, power=1.0, rounds=-1)
     with pytest.raises(ValueError, match="precoder"):
         solve("align", ch, power=1.0, precoder="nope")
+
+
+def test_chain_sum_rates_score_every_chain_for_all_users_brute_force():
+    from ris_thz.beamforming.alignment import chain_sum_rates
+    from ris_thz.beamforming.linear import rzf
+
+    cfg = ScenarioConfig(kind="iid", num_hops=2, users=3, antennas=4, ris_elements=6, snr_db=0.0)
+    ch = sample_channels(cfg, 3, generator=make_generator(9))
+    chains, _ = user_alignment(ch.H, ch.g, ch.w, rounds=2)
+    rates = chain_sum_rates(ch.H, ch.g, ch.w, chains)
+    for b in range(ch.batch_size):
+        for k in range(ch.num_users):
+            h = cascaded_channel([H[b:b + 1] for H in ch.H], ch.g[b:b + 1], ch.w[b:b + 1], [c[b:b + 1, k] for c in chains])
+            expected = sum_rate(h, rzf(h, 1.0, 1.0), 1.0)
+            torch.testing.assert_close(rates[b, k], expected[0], rtol=1e-5, atol=1e-6)

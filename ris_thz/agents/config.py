@@ -66,6 +66,9 @@ class GNNConfig:
             log(1 + ||h_k||^2 sigma^-2 P) of user k's focused channel to its node input and (times a learned
             beta) to its selection score, and add the chains' phases mixed by the selection to the heads' theta_i:
             the selection learns "how strong would user k be if the RIS chain focused on it".
+        chain_rates: with ``user_chains``: also score every user's chain by the sum rate of ALL users at its
+            phases (RZF precoder; K closed-form evaluations in the forward pass, the choice ``solve("align")``
+            makes), appended as log(1 + C_k) to node k's input and, times a learned beta, to its selection score.
     """
 
     name: str = "gnn"
@@ -78,6 +81,7 @@ class GNNConfig:
     layer_norm: bool = True
     refine_steps: int = 0
     user_chains: int = 0
+    chain_rates: bool = False
 
 
 @dataclass

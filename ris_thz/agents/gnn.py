@@ -38,7 +38,7 @@ from torch import nn
 from ..envs import unwrap
 from .config import GNNConfig
 from ..envs.layout import complex_to_features
-from ..beamforming.alignment import hop_user_factor, user_alignment
+from ..beamforming.alignment import chain_sum_rates, hop_user_factor, user_alignment
 from ..system import cascaded_channel, project_unit_modulus
 
 Tensor = torch.Tensor
@@ -73,6 +73,8 @@ def _as_config(cfg) -> GNNConfig:
     if int(out.refine_steps) < 0 or int(out.user_chains) < 0:
         raise ValueError(f"gnn config: refine_steps and user_chains must be >= 0, got {out.refine_steps}, "
                          f"{out.user_chains}")
+    if bool(out.chain_rates) and not int(out.user_chains):
+        raise ValueError("gnn config chain_rates: needs user_chains >= 1 (it scores the users' chains)")
     if int(out.hidden) < 1 or int(out.layers) < 1:
         raise ValueError(f"gnn config: hidden and layers must be >= 1, got {out.hidden}, {out.layers}")
     return out
@@ -160,7 +162,8 @@ class GNNPolicy(nn.Module):
         self.user_chains = int(cfg.user_chains)
         if self.user_chains and not int(cfg.refine_steps):
             raise ValueError("gnn config user_chains: needs refine_steps >= 1 (the chains are mixed by the selection)")
-        in_dim = 2 * M * sum(self.Ns) + 2 * M + (1 if self.user_chains else 0)
+        self.chain_rates = bool(cfg.chain_rates)
+        in_dim = 2 * M * sum(self.Ns) + 2 * M + (1 if self.user_chains else 0) + (1 if self.chain_rates else 0)
         self.encode = _mlp(in_dim, h, act, ln)
         self.user_msg = nn.ModuleList(_mlp(h, h, act, False) for _ in range(cfg.layers))
         self.user_upd = nn.ModuleList(_mlp((2 + self.I) * h, h, act, ln) for _ in range(cfg.layers))
@@ -181,6 +184,8 @@ class GNNPolicy(nn.Module):
             self.keep = nn.Parameter(torch.zeros(self.refine_steps))  # softplus(gamma_s): weight of theta_prev
         if self.user_chains:  # selection skip: score_k += beta log(1 + gain_k), i.e. start near "argmax gain"
             self.gain_beta = nn.Parameter(torch.tensor(10.0))
+        if self.chain_rates:  # and += beta_C log(1 + C_k): start near align's "best chain by sum rate"
+            self.rate_beta = nn.Parameter(torch.tensor(10.0))
 
     def forward(self, td) -> Tensor:
         x_in, G = self.features(td)
@@ -191,6 +196,9 @@ class GNNPolicy(nn.Module):
         if self.user_chains:
             chain_theta, chain_gain = user_alignment(H, g, w, self.user_chains)
             x_in = torch.cat([x_in, torch.log1p(chain_gain).unsqueeze(-1).to(x_in.dtype)], -1)
+        if self.chain_rates:
+            chain_rate = torch.log1p(chain_sum_rates(H, g, w, chain_theta))  # [B, K]
+            x_in = torch.cat([x_in, chain_rate.unsqueeze(-1).to(x_in.dtype)], -1)
         x = self.encode(x_in)  # [B, K, h]
         K = x.shape[-2]
         r = [x.mean(-2) for _ in range(self.I)]  # RIS nodes [B, h]
@@ -218,6 +226,8 @@ class GNNPolicy(nn.Module):
             score = self.select(x).squeeze(-1)
             if self.user_chains:
                 score = score + self.gain_beta * torch.log1p(chain_gain).to(score.dtype)
+                if self.chain_rates:
+                    score = score + self.rate_beta * chain_rate.to(score.dtype)
                 a = torch.softmax(score, -1).to(w.dtype).unsqueeze(-1)
                 thetas = [t + (a * c).sum(-2) for t, c in zip(thetas, chain_theta)]
             thetas = self._refine(H, g, w, thetas, score)

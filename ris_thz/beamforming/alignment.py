@@ -20,7 +20,8 @@ from collections.abc import Sequence
 
 import torch
 
-from ..system import cascaded_channel, hop_factors, project_unit_modulus
+from ..system import cascaded_channel, hop_factors, project_unit_modulus, sum_rate
+from .linear import rzf
 
 Tensor = torch.Tensor
 
@@ -54,3 +55,15 @@ def user_alignment(H: Sequence[Tensor], g: Tensor, w: Tensor, rounds: int) -> tu
             theta[i] = project_unit_modulus((G @ v.unsqueeze(-1)).squeeze(-1).conj())
     gain = cascaded_channel(Hr, gr, wr, theta)[:, 0].abs().square().sum(-1).reshape(B, K)
     return [t.reshape(B, K, -1) for t in theta], gain
+
+
+@torch.no_grad()
+def chain_sum_rates(H: Sequence[Tensor], g: Tensor, w: Tensor, chains: Sequence[Tensor]) -> Tensor:
+    """Sum rate [B, K] of every user's chain (``chains``: I tensors [B, K, N_i] from :func:`user_alignment`) for
+    all K users, with the RZF precoder at unit power and noise (so pass channels scaled by sqrt(P_t) / sigma_n):
+    the K evaluations by which ``solve("align")`` picks its user, in closed form."""
+    B, K, _ = w.shape
+    rep = lambda t: t.repeat_interleave(K, 0)  # noqa: E731  (chain b * K + k)
+    theta = [c.reshape(B * K, -1) for c in chains]
+    h = cascaded_channel([rep(h_i) for h_i in H], rep(g), rep(w), theta)
+    return sum_rate(h, rzf(h, 1.0, 1.0), 1.0).reshape(B, K)
