@@ -7,13 +7,20 @@ symbols; the scenario preset interpolates them (``num_hops: ${hop}``), see READM
 
 * :func:`effective_config` -- composed config -> the config a training run uses (stored with its results);
 * :func:`structured_config` -- a stored config back under the schemas (checkpoints, resume);
-* :func:`agent_env_keys` -- the agent preset -> env key resolution (one place).
+* :func:`agent_env_keys` -- the agent preset -> env key resolution (one place);
+* :func:`validate_train_config` / :func:`validate_evaluate_config` -- every numeric field checked for NaN / inf
+  and range before anything is written, the message naming the key the user typed (``hop``, not
+  ``scenario.num_hops``) and the allowed range; warnings for suspicious but legal values.
 """
 
 from __future__ import annotations
 
 import copy
+import hashlib
 import logging
+import math
+import os
+import re
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Optional
@@ -120,6 +127,19 @@ def agent_env_keys(cfg: DictConfig) -> dict[str, str]:
     return {key: getattr(env, key) for key in AGENT_ENV_KEYS}
 
 
+RUN_DIR_NAME_MAX = 160  # characters of the overrides in a run dir's name (file systems allow 255 per name)
+
+
+def run_dir_suffix(text: str, sep: str = "_") -> str:
+    """``_<overrides>`` for Hydra's run dir name ('' without overrides); a long override list is cut to
+    ``RUN_DIR_NAME_MAX`` characters plus a hash of the whole list, so the name stays unique and legal."""
+    if not text:
+        return ""
+    if len(text) > RUN_DIR_NAME_MAX:
+        text = f"{text[:RUN_DIR_NAME_MAX - 9]}~{hashlib.sha1(text.encode()).hexdigest()[:8]}"
+    return f"{sep}{text}"
+
+
 POLISH_SOLVERS = ("ao", "rcg")  # iterative solvers that accept the policy's phases as their start
 
 
@@ -132,6 +152,7 @@ def effective_config(cfg: DictConfig) -> DictConfig:
     * ``network=gnn`` -> ``env.keep_state=true`` (the GNN reads the raw channels);
     * ``mode=online`` -> ``num_envs = budget.eval_channels`` (env b serves channel b); heldout default 64.
     """
+    validate_train_config(cfg)  # on the composed config: messages name the keys the user typed
     cfg = copy.deepcopy(cfg)
     OmegaConf.resolve(cfg)  # concrete values: sub-nodes (scenario, env) travel alone into builders
     if cfg.mode not in MODES:
@@ -166,7 +187,394 @@ def effective_config(cfg: DictConfig) -> DictConfig:
         raise ValueError(f"num_envs: must be >= 1, got {cfg.num_envs}")
     if cfg.logger.log_interval < 1:
         raise ValueError(f"logger.log_interval: must be >= 1, got {cfg.logger.log_interval}")
+    _check_effective_env(cfg)
+    check_replay_memory(cfg)
     return cfg
+
+
+def _check_effective_env(cfg: DictConfig) -> None:
+    """The env's own combination rules (:func:`ris_thz.envs.validate_env_config`) on the effective env config,
+    here rather than when the env is built (after the run dir exists)."""
+    from .envs import validate_env_config
+
+    sc = cfg.scenario
+    validate_env_config(OmegaConf.to_object(cfg.env), antennas=int(sc.antennas), users=int(sc.users),
+                        num_hops=int(sc.num_hops), can_sample=cfg.mode != "online")
+
+
+# ---- validation: before anything is written ----------------------------------------------------------------
+SEED_MAX = 2**63 - 1  # torch generators take any 64-bit seed; derived seeds add offsets to it
+_INTERPOLATION = re.compile(r"^\$\{([A-Za-z_][\w.]*)\}$")
+_ABSENT = object()
+# scenario floats that may be +inf: pure line of sight (rician_k_* = .inf) and a fully blocked direct link
+_SCENARIO_INF_OK = {"rician_k_h", "rician_k_g", "rician_k_w", "direct_blockage_db"}
+
+
+def short_key(cfg: DictConfig, path: str) -> str:
+    """The key a user types for the dotted ``path``: plain interpolations are followed to their source
+    (``scenario.num_hops: ${hop}`` -> ``hop``, ``agent.actor_lr: ${lr}`` -> ``lr``)."""
+    seen = {path}
+    while True:
+        parent_path, _, leaf = path.rpartition(".")
+        try:
+            parent = OmegaConf.select(cfg, parent_path) if parent_path else cfg
+            node = parent._get_node(leaf) if isinstance(parent, DictConfig) else None
+            raw = node._value() if node is not None else None
+        except Exception:  # noqa: BLE001  (an unresolvable parent: keep the path as given)
+            return path
+        match = _INTERPOLATION.match(raw) if isinstance(raw, str) else None
+        if match is None or match.group(1) in seen:
+            return path
+        path = match.group(1)
+        seen.add(path)
+
+
+def _describe(*, lo, hi, lo_open, hi_open, integer, none, inf, note) -> str:
+    kind = "an integer" if integer else ("a number" if inf else "a finite number")
+    if lo is not None and hi is not None:
+        text = f"{kind} in {'(' if lo_open else '['}{lo}, {hi}{')' if hi_open else ']'}"
+    elif lo is not None:
+        text = f"{kind} {'>' if lo_open else '>='} {lo}"
+    elif hi is not None:
+        text = f"{kind} {'<' if hi_open else '<='} {hi}"
+    else:
+        text = kind
+    if note:
+        text += f" ({note})"
+    elif inf and not integer:
+        text += " (inf allowed)"
+    return f"null or {text}" if none else text
+
+
+class _Checks:
+    """Range checks on a composed config: values from its resolved container, messages naming
+    :func:`short_key` of each path."""
+
+    def __init__(self, cfg: DictConfig):
+        self.cfg = cfg
+        try:
+            self.data = OmegaConf.to_container(cfg, resolve=True)
+        except Exception as err:  # an interpolation that does not resolve (e.g. hop=${nope})
+            from omegaconf.errors import OmegaConfBaseException
+
+            if isinstance(err, OmegaConfBaseException):
+                raise ValueError(f"{err.full_key or 'config'}: {str(err.msg).splitlines()[0]}") from None
+            raise
+
+    def value(self, path: str):
+        node: Any = self.data
+        for part in path.split("."):
+            if not isinstance(node, dict) or part not in node:
+                return _ABSENT
+            node = node[part]
+        return node
+
+    def key(self, path: str) -> str:
+        return short_key(self.cfg, path)
+
+    def fail(self, path: str, requirement: str, value) -> None:
+        raise ValueError(f"{self.key(path)}: must be {requirement}, got {value!r}")
+
+    def number(self, path: str, *, lo=None, hi=None, lo_open: bool = False, hi_open: bool = False,
+               integer: bool = False, none: bool = False, inf: bool = False, note: str = "",
+               hi_text: str | None = None):
+        """The value at ``path`` (None / absent passed through), or a ValueError naming the key and the range."""
+        value = self.value(path)
+        if value is _ABSENT:
+            return None
+        requirement = _describe(lo=lo, hi=hi_text or hi, lo_open=lo_open, hi_open=hi_open, integer=integer,
+                                none=none, inf=inf, note=note)
+        if value is None:
+            if none:
+                return None
+            self.fail(path, requirement, value)
+        numeric = isinstance(value, int) if integer else isinstance(value, (int, float))
+        if isinstance(value, bool) or not numeric:
+            self.fail(path, requirement, value)
+        if isinstance(value, float) and (math.isnan(value) or (math.isinf(value) and not (inf and value > 0))):
+            self.fail(path, requirement, value)
+        if lo is not None and (value <= lo if lo_open else value < lo):
+            self.fail(path, requirement, value)
+        if hi is not None and (value >= hi if hi_open else value > hi):
+            self.fail(path, requirement, value)
+        return value
+
+    def integers(self, path: str, *, lo: int, min_len: int = 1):
+        """A list of integers >= ``lo`` with at least ``min_len`` entries (network widths)."""
+        value = self.value(path)
+        if value is _ABSENT:
+            return None
+        ok = isinstance(value, list) and len(value) >= min_len and all(
+            isinstance(v, int) and not isinstance(v, bool) and v >= lo for v in value)
+        if not ok:
+            self.fail(path, f"a list of at least {min_len} integer(s) >= {lo}", value)
+        return value
+
+    def seed(self, path: str, *, none: bool = False):
+        return self.number(path, lo=0, hi=SEED_MAX, integer=True, none=none, hi_text="2**63 - 1")
+
+    def warn(self, path: str, message: str) -> None:
+        log.warning("%s: %s", self.key(path), message)
+
+
+def _check_knobs(c: _Checks, *, train: bool) -> None:
+    """The paper's short top-level keys (PaperKnobs)."""
+    c.number("hop", lo=0, integer=True)
+    for name in ("users", "antennas", "ris_elements"):
+        c.number(name, lo=1, integer=True)
+    c.number("tx_power_w", lo=0, lo_open=True)
+    c.number("rician_k", lo=0, inf=True)
+    c.number("distance", lo=0, lo_open=True)
+    lr = c.number("lr", lo=0, lo_open=True)
+    if train and lr is not None and lr > 1:
+        c.warn("lr", f"{lr:g} > 1 is an unusually large learning rate (training will likely diverge)")
+    c.seed("seed")
+
+
+def _check_scenario(c: _Checks) -> None:
+    """NaN / inf in every float of the scenario, the ranges the channel model does not check itself, then
+    :func:`ris_thz.channel.validate_scenario` (its field names mapped to the keys the user typed)."""
+    import dataclasses
+
+    from .channel.config import AbsorptionConfig
+
+    def floats(schema, prefix):
+        for f in dataclasses.fields(schema):  # annotations as strings (PEP 563) or as types
+            if "float" in (f.type if isinstance(f.type, str) else repr(f.type)):
+                yield f"{prefix}{f.name}", f.name
+
+    for path, name in [*floats(ScenarioConfig, "scenario."), *floats(AbsorptionConfig, "scenario.absorption.")]:
+        c.number(path, inf=name in _SCENARIO_INF_OK)
+    c.number("scenario.ris_rows", lo=1, integer=True, none=True)
+    c.seed("scenario.layout_seed")
+    kind = c.value("scenario.kind")
+    if kind != "iid":
+        c.number("scenario.absorption.temperature_k", lo=0, lo_open=True)
+        c.number("scenario.absorption.relative_humidity", lo=0, hi=100)
+        c.number("scenario.absorption.pressure_hpa", lo=0, lo_open=True)
+        nf = c.value("scenario.noise_figure_db")
+        if isinstance(nf, (int, float)) and nf < 0:
+            c.warn("scenario.noise_figure_db", f"{nf:g} dB < 0 dB is a receiver better than noiseless "
+                                               f"(the SNR rises by {-nf:g} dB)")
+    from .channel import validate_scenario
+
+    try:
+        validate_scenario(c.cfg.scenario)
+    except ValueError as err:
+        text = str(err)
+        field_name, sep, rest = text.partition(": ")
+        if sep and re.fullmatch(r"[A-Za-z_][\w.]*", field_name):
+            raise ValueError(f"{c.key('scenario.' + field_name)}: {rest}") from None
+        raise
+
+
+def _check_schemes(c: _Checks, path: str, *, extra: tuple[str, ...] = ()) -> list[str]:
+    from .beamforming.base import available_solvers
+
+    schemes = c.value(path)
+    if schemes is _ABSENT or schemes is None:
+        return []
+    known = set(available_solvers()) | set(extra)
+    unknown = [s for s in schemes if s not in known]
+    if unknown:
+        raise ValueError(f"{path}: unknown scheme(s) {unknown}; known: {', '.join(sorted(known))}")
+    return list(schemes)
+
+
+def validate_train_config(cfg: DictConfig) -> None:
+    """Every numeric field of a composed training config checked for NaN / inf and range (ValueError naming the
+    key the user typed and the allowed range), warnings for suspicious but legal values. Called by
+    :func:`effective_config`, so before a run writes anything."""
+    c = _Checks(cfg)
+    _check_knobs(c, train=True)
+    _check_scenario(c)
+    c.number("num_envs", lo=1, integer=True, none=True)
+    for name in ("episodes", "episode_steps", "eval_channels", "eval_refine_steps", "checkpoint_interval"):
+        c.number(f"budget.{name}", lo=1, integer=True)
+    c.number("budget.eval_polish_iters", lo=0, integer=True)
+    c.number("budget.init_random_frames", lo=0, integer=True)
+    c.number("budget.eval_seed_offset", lo=0, hi=2**62, integer=True, hi_text="2**62")
+    c.number("budget.max_seconds", lo=0, none=True, inf=True, note="0 = no cap")
+    c.number("budget.num_threads", lo=0, integer=True)
+    c.number("logger.log_interval", lo=1, integer=True)
+    # env
+    c.number("env.reward_penalty", lo=0)
+    c.number("env.correlation", lo=0, hi=1)
+    c.number("env.norm_samples", lo=1, integer=True)
+    c.seed("env.norm_seed", none=True)
+    c.number("env.vecnorm_decay", lo=0, hi=1, lo_open=True, hi_open=True)
+    c.number("env.residual_scale", lo=0, lo_open=True)
+    _check_agent(c)
+    _check_network(c)
+    _check_schemes(c, "eval_schemes")
+
+
+def _check_agent(c: _Checks) -> None:
+    algorithm = c.value("agent.algorithm")
+    for name in ("actor_lr", "critic_lr", "lr"):  # ddpg / td3: actor_lr, critic_lr; sumrate: lr
+        value = c.number(f"agent.{name}", lo=0, lo_open=True)
+        if value is not None and value > 1 and c.key(f"agent.{name}") != "lr":  # `lr` warned above
+            c.warn(f"agent.{name}", f"{value:g} > 1 is an unusually large learning rate")
+    c.number("agent.min_lr", lo=0)
+    c.number("agent.grad_clip", lo=0, note="0 = off")
+    mode = c.value("agent.lr_decay_mode")
+    if algorithm in ("ddpg", "td3") and mode != "inverse_time":
+        c.number("agent.lr_decay", lo=0, hi=1, hi_open=True)
+    else:
+        c.number("agent.lr_decay", lo=0)
+    c.number("agent.gamma", lo=0, hi=1)
+    c.number("agent.tau", lo=0, hi=1, lo_open=True)
+    c.number("agent.buffer_size", lo=1, integer=True)
+    batch = c.number("agent.batch_size", lo=1, integer=True)
+    buffer = c.value("agent.buffer_size")
+    if isinstance(batch, int) and isinstance(buffer, int) and batch > buffer:
+        raise ValueError(f"agent.batch_size: must be <= agent.buffer_size={buffer}, got {batch}")
+    c.number("agent.target_update_interval", lo=1, integer=True)
+    c.number("agent.updates_per_batch", lo=0, integer=True)
+    c.number("agent.exploration_sigma_init", lo=0)
+    c.number("agent.exploration_sigma_end", lo=0)
+    c.number("agent.exploration_annealing_frames", lo=1, integer=True)
+    c.number("agent.reward_scale", lo=0, lo_open=True)
+    c.number("agent.eval_noise_sigma", lo=0)
+    c.number("agent.num_qvalue_nets", lo=1, integer=True)
+    c.number("agent.policy_noise", lo=0)
+    c.number("agent.noise_clip", lo=0)
+    c.number("agent.policy_delay", lo=1, integer=True)
+
+
+def _check_network(c: _Checks) -> None:
+    if c.value("network.kind") == "gnn":
+        c.number("network.hidden", lo=1, integer=True)
+        c.number("network.layers", lo=1, integer=True)
+        c.number("network.refine_steps", lo=0, integer=True)
+        c.number("network.user_chains", lo=0, integer=True)
+        return
+    c.integers("network.actor_hidden", lo=1)
+    c.integers("network.critic_hidden", lo=1, min_len=2)
+    layer = c.value("network.critic_action_layer")
+    if layer is not _ABSENT and (isinstance(layer, bool) or layer not in (0, 1)):
+        c.fail("network.critic_action_layer", "0 (input) or 1 (second hidden layer)", layer)
+
+
+def validate_evaluate_config(cfg: DictConfig, policy_schemes: tuple[str, ...] = ()) -> None:
+    """The evaluate app's config: sizes, seed, channel counts, distances, scenario, scheme names and solver
+    options (ValueError naming the key), before anything is written."""
+    from .beamforming.base import solver_options as options_of
+
+    c = _Checks(cfg)
+    _check_knobs(c, train=False)
+    _check_scenario(c)
+    c.number("num_channels", lo=1, integer=True)
+    c.number("batch_size", lo=1, integer=True)
+    distances = c.value("distances")
+    for d in distances if isinstance(distances, list) else []:
+        if isinstance(d, bool) or not isinstance(d, (int, float)) or not math.isfinite(d) or d <= 0:
+            raise ValueError(f"distances: every distance must be a finite number > 0 (m), got {d!r}")
+    schemes = _check_schemes(c, "schemes", extra=policy_schemes)
+    if not schemes:
+        raise ValueError("schemes: give at least one scheme, e.g. schemes=[zf_no_ris,ao]")
+    for scheme, options in (c.value("solver_options") or {}).items():
+        if scheme not in schemes:
+            raise ValueError(f"solver_options.{scheme}: {scheme!r} is not in schemes={schemes}")
+        if scheme in policy_schemes:
+            raise ValueError(f"solver_options.{scheme}: the trained policy takes no solver options")
+        if not isinstance(options, dict):
+            raise ValueError(f"solver_options.{scheme}: expected a mapping of options, got {options!r}")
+        unknown = sorted(set(options) - set(options_of(scheme)))
+        if unknown:
+            raise ValueError(f"solver_options.{scheme}: unknown option(s) {unknown}; accepted: "
+                             f"{sorted(options_of(scheme))}")
+
+
+def known_keys(parent: str = "") -> list[str]:
+    """The keys a config node accepts, from the schemas (for "did you mean" hints): ``""`` -> the top level of
+    train and evaluate, ``scenario`` / ``env`` / ``budget`` / ``logger`` / ``agent`` / ``network`` /
+    ``scenario.absorption`` -> their schemas (every agent's and network's fields)."""
+    import dataclasses
+
+    from .channel.config import AbsorptionConfig
+
+    groups: dict[str, list[type]] = {
+        "": [TrainConfig, EvaluateConfig], "scenario": [ScenarioConfig], "scenario.absorption": [AbsorptionConfig],
+        "env": [EnvConfig], "budget": [BudgetConfig], "logger": [LoggerConfig],
+        "agent": list(AGENT_SCHEMAS.values()), "network": list(NETWORK_SCHEMAS.values()),
+    }
+    names: dict[str, None] = {}
+    for schema in groups.get(parent, []):
+        names.update({f.name: None for f in dataclasses.fields(schema)})
+    return list(names)
+
+
+# ---- memory: the replay buffer against the machine --------------------------------------------------------
+def _machine_memory(device: str) -> tuple[int, int] | None:
+    """(available, total) bytes where the replay buffer lives (CPU RAM + swap, or the GPU); None if unknown."""
+    if str(device).startswith("cuda"):
+        try:
+            free, total = torch.cuda.mem_get_info(torch.device(device))
+            return int(free), int(total)
+        except Exception:  # noqa: BLE001  (no CUDA: resolve_device reports it)
+            return None
+    try:
+        info = {}
+        with open("/proc/meminfo") as f:
+            for line in f:
+                name, _, rest = line.partition(":")
+                info[name] = int(rest.split()[0]) * 1024
+        return info["MemAvailable"] + info.get("SwapFree", 0), info["MemTotal"] + info.get("SwapTotal", 0)
+    except (OSError, KeyError, ValueError, IndexError):
+        try:
+            total = os.sysconf("SC_PHYS_PAGES") * os.sysconf("SC_PAGE_SIZE")
+            return total, total
+        except (ValueError, OSError, AttributeError):
+            return None
+
+
+def observation_features(cfg: DictConfig) -> tuple[int, int]:
+    """(D_s, D_a) of the flat observation and action of an effective training config (the env's layout,
+    :class:`~ris_thz.envs.ris_env.RISEnv` specs: real and imaginary parts of every block)."""
+    sc, env = cfg.scenario, cfg.env
+    M, K, I, N = int(sc.antennas), int(sc.users), int(sc.num_hops), int(sc.ris_elements)
+    Ns = [N] * I
+    prev = 2 * M * K + 2 * sum(Ns) if env.observe_prev_action else 0
+    if env.observation == "cascaded":
+        state = 4 * K * M + sum(2 * K * n + 2 * n * M for n in Ns)
+    else:
+        state = sum(2 * n * p for n, p in zip(Ns, [M] + Ns[:-1])) + (2 * K * Ns[-1] if I else 0) + 2 * K * M
+    action = (2 * M * K if env.action_mode == "full" else 0) + 2 * sum(Ns)
+    return prev + state, action
+
+
+def check_replay_memory(cfg: DictConfig) -> None:
+    """A replay agent's buffer (``agent.buffer_size`` transitions of observation, next observation, action, reward
+    and flags) against the machine: ValueError when a storage tensor cannot be allocated or the transitions the
+    run will store exceed the memory there; a warning when they exceed what is free now."""
+    if "buffer_size" not in cfg.agent:
+        return
+    memory = _machine_memory(str(cfg.device))
+    if memory is None:
+        return
+    available, total = memory
+    obs, action = observation_features(cfg)
+    item = 8 if cfg.env.dtype == "float64" else 4
+    capacity = int(cfg.agent.buffer_size)
+    stored = min(capacity, int(cfg.budget.episodes) * int(cfg.budget.episode_steps) * int(cfg.num_envs))
+    row = (2 * obs + action + 3) * item
+    largest = capacity * obs * item  # one storage tensor ("observation"), allocated at the first write
+    gpu = str(cfg.device).startswith("cuda")
+    needed = capacity * row if gpu else max(largest, stored * row)  # CUDA allocates it all at once
+    sc = cfg.scenario
+    what = (f"~{capacity * row / 2**30:.1f} GiB ({capacity} transitions x {obs} observation features at "
+            f"hop={sc.num_hops}, ris_elements={sc.ris_elements}, users={sc.users}, antennas={sc.antennas}, "
+            f"env.observation={cfg.env.observation})")
+    fix = "lower agent.buffer_size, hop or ris_elements, or use env.observation=cascaded"
+    where = "GPU memory free" if gpu else "memory (RAM + swap)"
+    limit = available if gpu else total
+    if needed > limit:
+        raise ValueError(f"agent.buffer_size: the replay buffer takes {what}, more than the {limit / 2**30:.1f} GiB "
+                         f"of {where} on this machine; {fix}")
+    if not gpu and stored * row > available:
+        log.warning("agent.buffer_size: the replay buffer will fill ~%.1f GiB of %s, more than the %.1f GiB free "
+                    "now; %s", stored * row / 2**30, what, available / 2**30, fix)
 
 
 def _typed(schemas: dict[str, type], key: str, node: dict, default: str) -> DictConfig:
@@ -192,7 +600,7 @@ def register_configs() -> None:
 
     # run dirs: "<time>_<overrides>", or just "<time>" when nothing was overridden
     if not OmegaConf.has_resolver("prefix_nonempty"):
-        OmegaConf.register_new_resolver("prefix_nonempty", lambda text, sep="_": f"{sep}{text}" if text else "")
+        OmegaConf.register_new_resolver("prefix_nonempty", run_dir_suffix)
     cs = ConfigStore.instance()
     cs.store(name="train_schema", node=TrainConfig)
     cs.store(name="evaluate_schema", node=EvaluateConfig)

@@ -7,6 +7,9 @@
 Writes ``results.csv`` (one row per scheme x channel x distance) and ``summary.json`` (per scheme and distance:
 mean / std / 95 % CI of sum rate and throughput, mean solve time) into the run dir, and prints a table.
 ``ddpg`` (or ``policy``) is the trained policy of ``checkpoint=`` (any agent), labelled ``<algorithm>_heldout``.
+
+Every input is checked before anything is written (:func:`ris_thz.config.validate_evaluate_config`, and the
+checkpoint is read with ``torch.load(weights_only=True)``); errors are one line ``error: <key>: ...``, exit code 2.
 """
 
 from __future__ import annotations
@@ -20,20 +23,19 @@ from omegaconf import DictConfig, OmegaConf
 
 from .channel import tx_power_w
 from .channel.config import as_scenario_config
-from .config import CONF_DIR, resolve_device
+from .config import CONF_DIR, known_keys, resolve_device, validate_evaluate_config
 from .evaluation import format_table, heldout_channels, run_schemes, scheme_rows, summarize, write_results_csv
-from .rundir import clean_errors, hydra_run_dir, prepare_run_dir, write_json_atomic
+from .rundir import clean_errors, hydra_cli, hydra_run_dir, prepare_run_dir, write_json_atomic
 
 POLICY_SCHEMES = ("ddpg", "policy")  # scheme names that mean "the checkpoint's trained policy"
 
 
 def evaluate(cfg: DictConfig, out_dir: str | Path) -> dict:
     """Run the evaluation described by an :class:`~ris_thz.config.EvaluateConfig` into ``out_dir``."""
-    if cfg.num_channels <= 0:
-        raise ValueError(f"num_channels: must be >= 1, got {cfg.num_channels}")
-    if not cfg.schemes:
-        raise ValueError("schemes: give at least one scheme, e.g. schemes=[zf_no_ris,ao]")
+    validate_evaluate_config(cfg, POLICY_SCHEMES)
     device = resolve_device(cfg.device)
+    if any(s in POLICY_SCHEMES for s in cfg.schemes):  # a missing, unsafe or mismatched checkpoint fails here
+        check_policy_sizes(checkpoint_state(cfg.checkpoint), cfg)
     out = prepare_run_dir(out_dir, cfg)
     base = as_scenario_config(cfg.scenario)
     solver_options = OmegaConf.to_container(cfg.solver_options, resolve=True) if cfg.solver_options else {}
@@ -58,12 +60,9 @@ def evaluate(cfg: DictConfig, out_dir: str | Path) -> dict:
 
 def policy_rows(checkpoint: str | None, channels, bandwidth_hz: float, distance_m: float) -> list[dict]:
     """Rows of the trained policy in ``checkpoint=`` (a training run dir or .pt file), held-out mode."""
-    if not checkpoint:
-        raise ValueError("checkpoint: the `ddpg` / `policy` scheme needs checkpoint=<training run dir or .pt file>")
-    from .checkpoint import load_checkpoint
     from .training import evaluate_policy
 
-    algorithm = load_checkpoint(checkpoint)["config"]["agent"].get("algorithm", "ddpg")
+    algorithm = checkpoint_state(checkpoint)["config"]["agent"].get("algorithm", "ddpg")
     t0 = time.perf_counter()
     rate, _, _ = evaluate_policy(checkpoint, channels, refine_steps=None, device=channels.device)
     ms = 1e3 * (time.perf_counter() - t0) / channels.batch_size
@@ -71,10 +70,41 @@ def policy_rows(checkpoint: str | None, channels, bandwidth_hz: float, distance_
                        distance_m=distance_m)
 
 
+def checkpoint_state(checkpoint: str | None) -> dict:
+    """The state of ``checkpoint=`` (read with weights_only=True); ValueError naming ``checkpoint`` otherwise."""
+    if not checkpoint:
+        raise ValueError("checkpoint: the `ddpg` / `policy` scheme needs checkpoint=<training run dir or .pt file>")
+    from .checkpoint import load_checkpoint
+
+    state = load_checkpoint(checkpoint, key="checkpoint")
+    if not isinstance(state.get("config"), dict) or not isinstance(state["config"].get("agent"), dict):
+        raise ValueError(f"checkpoint: {checkpoint!r} has no training config (not a ris_thz.train checkpoint)")
+    return state
+
+
+def check_policy_sizes(state: dict, cfg: DictConfig) -> None:
+    """The checkpoint's M, K, I, N_i against this evaluation's (ValueError naming the keys to pass)."""
+    keys = (("hop", "num_hops"), ("users", "users"), ("antennas", "antennas"), ("ris_elements", "ris_elements"))
+    trained = state["config"].get("scenario", {})
+    try:
+        mismatch = [(short, trained[name], cfg.scenario[name]) for short, name in keys
+                    if int(trained[name]) != int(cfg.scenario[name])]
+    except (KeyError, TypeError, ValueError):
+        return  # an older layout: load_policy checks the channel sizes itself
+    if mismatch:
+        got = ", ".join(f"{k}={b}" for k, _, b in mismatch)
+        want = " ".join(f"{k}={a}" for k, a, _ in mismatch)
+        raise ValueError(f"checkpoint: the policy was trained for {want.replace(' ', ', ')}, this evaluation has "
+                         f"{got}; pass {want}")
+
+
 @hydra.main(version_base=None, config_path=CONF_DIR, config_name="evaluate")
 @clean_errors
-def main(cfg: DictConfig) -> None:
+def hydra_main(cfg: DictConfig) -> None:
     evaluate(cfg, cfg.out_dir or hydra_run_dir("runs/evaluate/latest"))
+
+
+main = hydra_cli(hydra_main, known_keys)  # Hydra's own errors as one line, exit code 2
 
 
 if __name__ == "__main__":

@@ -7,6 +7,7 @@ import functools
 import json
 import os
 import platform
+import re
 import subprocess
 import sys
 import tempfile
@@ -96,18 +97,232 @@ def hydra_run_dir(default: str | Path = "runs/latest") -> Path:
         return Path(default)
 
 
+EXIT_BAD_INPUT = 2  # a rejected input: config, override, checkpoint, file system (nothing was run)
+EXIT_DIVERGED = 3  # the run started and stopped on a non-finite loss / reward / gradient (failed.json)
+FAILED_NAME = "failed.json"  # in the run dir of a run that stopped on a non-finite quantity
+
+
+class TrainingDiverged(RuntimeError):
+    """A non-finite loss, reward, gradient or parameter: the run stops without checkpointing that state.
+
+    The message is one line (step, quantities, the checkpoint kept, the failure record); :func:`clean_errors`
+    prints it as ``error: ...`` and exits with code 3. ``record`` is what ``<run dir>/failed.json`` holds."""
+
+    def __init__(self, message: str, record: dict):
+        super().__init__(message)
+        self.record = record
+
+_EPHEMERAL = {".hydra", "config.yaml", "run_info.json"}  # what a run writes before it does any work
+
+
+def _hydra_job() -> tuple[Path | None, str | None, bool]:
+    """(Hydra's output dir, job name, multirun?) of this job; (None, None, False) outside @hydra.main."""
+    try:
+        from hydra.core.hydra_config import HydraConfig
+        from hydra.types import RunMode
+
+        hc = HydraConfig.get()
+        return Path(hc.runtime.output_dir), str(hc.job.name), hc.mode == RunMode.MULTIRUN
+    except (ValueError, ImportError, AttributeError):
+        return None, None, False
+
+
+def _listing(path: Path) -> set[str] | None:
+    try:
+        return set(os.listdir(path)) if path.is_dir() else None
+    except OSError:
+        return None
+
+
+def _only_setup_files(path: Path, names: set[str], job: str | None) -> bool:
+    """Whether ``names`` in ``path`` are only what a run writes before any work (no results, no checkpoint)."""
+    for name in names:
+        if name in _EPHEMERAL or (job and name == f"{job}.log"):
+            continue
+        if name == "metrics.csv":  # the header only
+            try:
+                with open(path / name) as f:
+                    if sum(1 for _ in f) <= 1:
+                        continue
+            except OSError:
+                pass
+        return False
+    return True
+
+
+class _RejectedRunCleanup:
+    """Snapshot of the dirs a job may write (Hydra's output dir, ``out_dir``); on a rejected input, removes what
+    the job wrote there before doing any work (config.yaml, run_info.json, an empty metrics.csv, Hydra's
+    ``.hydra`` and job log), and the dir itself when the job created it. Never in a multirun (the sweep keeps a
+    record of every job); a dir with results or a checkpoint (a ``resume`` dir) is never touched."""
+
+    def __init__(self, cfg):
+        self.dirs: list[tuple[Path, set[str] | None]] = []
+        hydra_dir, self.job, multirun = _hydra_job()
+        self.enabled = not multirun
+        if not self.enabled:
+            return
+        candidates = [hydra_dir, _get(cfg, "out_dir")]
+        seen = set()
+        for d in candidates:
+            if not d:
+                continue
+            d = Path(d)
+            if d.resolve() in seen:
+                continue
+            seen.add(d.resolve())
+            before = _listing(d)
+            if d == hydra_dir and before is not None and _only_setup_files(d, before, self.job):
+                before = None  # Hydra made it for this job just now
+            self.dirs.append((d, before))
+
+    def __call__(self) -> None:
+        if not self.enabled:
+            return
+        import shutil
+
+        for d, before in self.dirs:
+            now = _listing(d)
+            if now is None:
+                continue
+            new = now - (before or set())
+            if not _only_setup_files(d, new, self.job):
+                continue
+            try:
+                if before is None:
+                    shutil.rmtree(d)
+                else:
+                    for name in new:
+                        target = d / name
+                        shutil.rmtree(target) if target.is_dir() else target.unlink()
+            except OSError:
+                pass
+
+
+def _get(cfg, key: str):
+    try:
+        return cfg.get(key) if hasattr(cfg, "get") else None
+    except Exception:  # noqa: BLE001
+        return None
+
+
+def os_error_line(err: OSError) -> str:
+    """``<path>: <reason>`` of a file-system error (PermissionError, NotADirectoryError, disk full, ...)."""
+    where = err.filename if err.filename is not None else "file system"
+    reason = err.strerror or str(err) or type(err).__name__
+    return f"{where}: {reason} ({type(err).__name__})"
+
+
 def clean_errors(fn: Callable) -> Callable:
-    """CLI guard: a ValueError becomes one line ``error: ...`` on stderr and exit code 2, no traceback."""
+    """CLI guard: a ValueError becomes one line ``error: ...`` on stderr and exit code 2, no traceback, and the
+    rejected run leaves no run dir behind; a file-system error likewise; a diverged run (non-finite loss,
+    reward or gradient) one line and exit code 3, its dir, last good checkpoint and ``failed.json`` kept."""
 
     @functools.wraps(fn)
     def wrapper(*args, **kwargs):
+        cfg = args[0] if args else kwargs.get("cfg")
+        cleanup = _RejectedRunCleanup(cfg)
         try:
             return fn(*args, **kwargs)
         except ValueError as err:
-            print(f"error: {err}", file=sys.stderr)
-            raise SystemExit(2) from None
+            cleanup()
+            print(f"error: {one_line(str(err))}", file=sys.stderr)
+            raise SystemExit(EXIT_BAD_INPUT) from None
+        except OSError as err:
+            cleanup()
+            out = _get(cfg, "out_dir")
+            inside = out and err.filename is not None and str(err.filename).startswith(str(out))
+            print(f"error: {'out_dir: ' if inside else ''}{os_error_line(err)}", file=sys.stderr)
+            raise SystemExit(EXIT_BAD_INPUT) from None
         except KeyboardInterrupt:
             print("interrupted: the last checkpoint and results on disk are complete", file=sys.stderr)
             raise SystemExit(130) from None
+        except TrainingDiverged as err:
+            print(f"error: {err}", file=sys.stderr)
+            raise SystemExit(EXIT_DIVERGED) from None
+
+    return wrapper
+
+
+def one_line(text: str) -> str:
+    return " ".join(part.strip() for part in str(text).strip().splitlines() if part.strip())
+
+
+# ---- Hydra's own errors ------------------------------------------------------------------------------------
+_OMEGACONF_TYPES = {"Integer": "an integer", "Float": "a number", "Boolean": "true or false", "String": "a string"}
+
+
+def _unknown_key_line(key: str, text: str, known_keys: Callable[[str], list[str]] | None) -> str:
+    import difflib
+
+    parent, _, leaf = key.rpartition(".")
+    known = known_keys(parent) if known_keys is not None else []
+    append = re.search(r"use (\+.+)$", text, flags=re.MULTILINE)
+    add = f" (to add a new key: {append.group(1).strip()})" if append else ""
+    if leaf in known:  # a key of another agent / network schema than the selected preset's
+        return f"{key}: not a key of the selected {parent} preset{add}"
+    close = difflib.get_close_matches(leaf, known, n=3)
+    hint = f"; did you mean {' or '.join(repr(f'{parent}.{c}' if parent else c) for c in close)}?" if close else ""
+    return f"{key}: unknown key{hint}{add}"
+
+
+def hydra_error_line(err: BaseException, known_keys: Callable[[str], list[str]] | None = None) -> str | None:
+    """One line ``<key>: <what>`` for an error of Hydra's composition (bad override value, unknown key, unknown
+    group option, unparsable override, unresolvable interpolation); None for anything else. ``known_keys(parent)``
+    (the keys a node accepts) feeds the "did you mean" hint."""
+    from hydra.errors import HydraException, MissingConfigException, OverrideParseException
+    from omegaconf.errors import ConfigAttributeError, ConfigKeyError, OmegaConfBaseException
+
+    if isinstance(err, MissingConfigException):
+        group, _, name = str(err.missing_cfg_file or "").rpartition("/")
+        options = [str(o) for o in err.options or [] if not str(o).endswith("_schema")]  # not the ConfigStore's
+        if group and options:
+            return f"{group}: no option {name!r}; available: {', '.join(options)}"
+        return one_line(str(err))
+    if isinstance(err, OverrideParseException):
+        return f"{err.override}: cannot parse this override ({one_line(err.message)})"
+    cause = err.__cause__ if isinstance(err, HydraException) else err
+    if isinstance(cause, OmegaConfBaseException):
+        key = str(getattr(cause, "full_key", "") or getattr(cause, "key", "") or "config")
+        msg = str(getattr(cause, "msg", "") or cause).splitlines()[0]
+        if isinstance(cause, (ConfigAttributeError, ConfigKeyError)) and "not in" in msg:
+            return _unknown_key_line(key, str(err), known_keys)
+        converted = re.match(r"Value '(.*?)' (?:of type '\w+' )?could not be converted to (\w+)", msg)
+        if converted:
+            wanted = _OMEGACONF_TYPES.get(converted.group(2), converted.group(2))
+            return f"{key}: expected {wanted}, got {converted.group(1)!r}"
+        return f"{key}: {msg}"
+    if isinstance(err, HydraException):
+        return one_line(str(err))
+    return None
+
+
+def hydra_cli(main: Callable[[], Any], known_keys: Callable[[str], list[str]] | None = None) -> Callable[[], Any]:
+    """Console entry over a ``@hydra.main`` function: Hydra's own errors (``users=2.5``, ``userz=4``, an unknown
+    group option) as one line ``error: <key>: ...`` with exit code 2, like the app's own errors; a file-system
+    error likewise. ``HYDRA_FULL_ERROR=1`` keeps Hydra's full trace. ``known_keys``: see
+    :func:`hydra_error_line`."""
+
+    @functools.wraps(main)
+    def wrapper():
+        previous = os.environ.get("HYDRA_FULL_ERROR")
+        if previous == "1":
+            return main()
+        os.environ["HYDRA_FULL_ERROR"] = "1"  # Hydra then raises instead of printing a trace and exiting 1
+        try:
+            return main()
+        except Exception as err:
+            line = hydra_error_line(err, known_keys)  # before OSError: Hydra's MissingConfigException is an IOError
+            if line is None and isinstance(err, OSError):
+                line = os_error_line(err)
+            if line is None:
+                raise
+            print(f"error: {line}", file=sys.stderr)
+            raise SystemExit(EXIT_BAD_INPUT) from None
+        finally:
+            if previous is None:
+                os.environ.pop("HYDRA_FULL_ERROR", None)
+            else:
+                os.environ["HYDRA_FULL_ERROR"] = previous
 
     return wrapper

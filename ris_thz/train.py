@@ -10,17 +10,25 @@ Every run writes into its Hydra run dir ``runs/<date>/<time>_<overrides>/``: ``c
 ``run_info.json``, ``metrics.csv`` (one row every ``logger.log_interval`` env steps), ``checkpoint.pt``
 (atomic, every ``budget.checkpoint_interval`` env steps and at the end) and ``summary.json`` (evaluation).
 The work is :func:`ris_thz.training.run` (modes, labels, resume: see there).
+
+Errors: a bad input (override, config value, ``resume`` path or checkpoint, file system) is one line
+``error: <key>: ...`` on stderr and exit code 2, checked before anything is written (a rejected run leaves no
+run dir); a run that diverges (non-finite loss, reward or gradient) stops with one line naming the step and the
+quantity, exit code 3, keeps its last good ``checkpoint.pt`` and writes ``failed.json``. ``HYDRA_FULL_ERROR=1``
+shows Hydra's full trace.
 """
 
 from __future__ import annotations
 
 import logging
+from pathlib import Path
 
 import hydra
 from omegaconf import DictConfig
 
-from .config import CONF_DIR
-from .rundir import clean_errors, hydra_run_dir
+from .checkpoint import load_checkpoint
+from .config import CONF_DIR, known_keys
+from .rundir import FAILED_NAME, clean_errors, hydra_cli, hydra_run_dir
 from .training import run
 
 logging.getLogger("torchrl").setLevel(logging.WARNING)  # its per-buffer INFO lines break the progress bar
@@ -30,9 +38,17 @@ __all__ = ["main", "run"]
 
 @hydra.main(version_base=None, config_path=CONF_DIR, config_name="train")
 @clean_errors
-def main(cfg: DictConfig) -> None:
-    run(cfg, cfg.out_dir or hydra_run_dir())
+def hydra_main(cfg: DictConfig) -> None:
+    out_dir = cfg.out_dir or hydra_run_dir()
+    if cfg.get("resume"):  # the checkpoint is read safely and named as the user typed it, before any write
+        load_checkpoint(cfg.resume, key="resume")
+        resume = Path(cfg.resume)
+        out_dir = resume if resume.is_dir() else resume.parent
+    run(cfg, out_dir)
+    (Path(out_dir) / FAILED_NAME).unlink(missing_ok=True)  # a resumed run that finished is no longer failed
 
+
+main = hydra_cli(hydra_main, known_keys)  # Hydra's own errors as one line, exit code 2
 
 if __name__ == "__main__":
     main()

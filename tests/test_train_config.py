@@ -86,3 +86,12 @@ def test_online_mode_serves_one_channel_per_env(caplog):
     eff = effective_config(_compose(["mode=online", "num_envs=8", "budget.eval_channels=16"]))
     assert eff.num_envs == 16
     assert "num_envs=8 replaced by budget.eval_channels=16" in caplog.text
+
+
+def test_run_dir_names_stay_legal_and_unique_for_long_override_lists():
+    from ris_thz.config import RUN_DIR_NAME_MAX, run_dir_suffix
+
+    assert run_dir_suffix("") == "" and run_dir_suffix("hop=2") == "_hop=2"
+    long_a, long_b = "x" * 300 + "a", "x" * 300 + "b"
+    a, b = run_dir_suffix(long_a), run_dir_suffix(long_b)
+    assert len(a) <= RUN_DIR_NAME_MAX + 1 and a != b  # cut, and the hash keeps them apart

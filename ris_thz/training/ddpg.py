@@ -16,6 +16,7 @@ from torchrl.data import LazyTensorStorage, TensorDictReplayBuffer
 from ..agents.config import DDPGConfig
 from ..agents.ddpg import make_agent
 from ..system import throughput_bps
+from .guard import check_finite, guard_state
 from .registry import AgentSpec, register_agent
 from .state import TrainContext
 
@@ -95,7 +96,7 @@ def train_ddpg(ctx: TrainContext) -> dict:
                                            sigma=exploration_sigma(agent.exploration)))
             if episode_end:
                 episode_sum, episode_steps = 0.0, 0
-            if end_of_step(ctx, bar, t_start):
+            if end_of_step(ctx, bar, t_start, reward=reward, losses=last):
                 break
     finally:
         collector.shutdown()
@@ -130,18 +131,25 @@ def metrics_row(ctx: TrainContext, reward: float, episode_average: float, losses
     }
 
 
-def end_of_step(ctx: TrainContext, bar, t_start: float) -> bool:
-    """Checkpoint every ``budget.checkpoint_interval`` steps, advance the progress bar; True once the run is past
-    ``budget.max_seconds`` (every trainer calls this after each step)."""
+def end_of_step(ctx: TrainContext, bar, t_start: float, *, reward: float | None = None,
+                losses: dict | None = None) -> bool:
+    """The NaN / inf guard (:func:`check_finite`: ``reward``, ``losses``, gradients; the parameters before every
+    checkpoint), then a checkpoint every ``budget.checkpoint_interval`` steps and the progress bar; True once
+    the run is past ``budget.max_seconds`` (every trainer calls this after each step)."""
     state, budget = ctx.state, ctx.cfg.budget
-    if state.step % int(budget.checkpoint_interval) == 0:
+    stop = bool(budget.max_seconds) and time.perf_counter() - t_start > float(budget.max_seconds)
+    save = state.step % int(budget.checkpoint_interval) == 0
+    last = stop or state.step >= ctx.total_steps  # the run checkpoints once more after the loop
+    check_finite(ctx, reward=reward, losses=losses, parameters=save or last)  # a bad state is never saved
+    if save:
         ctx.save()
+        guard_state(ctx)["checkpoint_step"] = state.step
     if bar is not None:
         bar.update(1)
         if state.step % 10 == 0:
             bar.set_postfix(avg_reward=f"{state.reward_sum / state.step:.3f}",
                             best=f"{float(state.best.sum_rate.mean()):.3f}")
-    return bool(budget.max_seconds) and time.perf_counter() - t_start > float(budget.max_seconds)
+    return stop
 
 
 def exploration_sigma(module) -> float:

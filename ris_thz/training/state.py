@@ -1,4 +1,4 @@
-"""What a training loop carries and what a checkpoint stores of it."""
+"""What a training loop carries and what a checkpoint stores of it (a diverged run raises TrainingDiverged)."""
 
 from __future__ import annotations
 
@@ -9,6 +9,7 @@ from typing import Any
 import torch
 
 from ..evaluation.policy import BestTracker
+from ..rundir import FAILED_NAME, TrainingDiverged  # noqa: F401  (re-exported: what a diverged run raises)
 
 
 @dataclass
@@ -65,3 +66,4 @@ class TrainContext:
     @property
     def total_steps(self) -> int:
         return int(self.cfg.budget.episodes) * int(self.cfg.budget.episode_steps)
+

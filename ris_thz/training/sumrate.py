@@ -127,7 +127,7 @@ def train_sumrate(ctx: TrainContext) -> dict:
                                            time.perf_counter() - t_start, stats))
             if episode_end:
                 episode_sum, episode_steps = 0.0, 0
-            if end_of_step(ctx, bar, t_start):
+            if end_of_step(ctx, bar, t_start, reward=reward, losses=losses):
                 break
     finally:
         learner.train(False)

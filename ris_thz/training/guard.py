@@ -1,0 +1,136 @@
+"""The NaN / inf guard every trainer runs after each step (through :func:`ris_thz.training.ddpg.end_of_step`).
+
+:func:`check_finite` checks the step's reward, after an update the losses and every optimiser's gradient, and
+before a checkpoint the parameters, with one host sync. A diverged run writes ``<run dir>/failed.json`` and
+raises :class:`ris_thz.rundir.TrainingDiverged` (exit code 3) before its state is checkpointed, so the last
+good ``checkpoint.pt`` stays.
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import torch
+
+from .state import TrainContext
+
+
+def guard_state(ctx: TrainContext) -> dict:
+    """The guard's memory in ``ctx.extra``: updates already checked, losses seen finite, last checkpoint step."""
+    if "nan_guard" not in ctx.extra:
+        ctx.extra["nan_guard"] = {"updates": None, "finite_losses": set(),
+                                  "checkpoint_step": ctx.state.step - 1 if ctx.resumed else None}
+    return ctx.extra["nan_guard"]
+
+
+def _optimizers(learner) -> list[tuple[str, torch.optim.Optimizer]]:
+    """(label, optimiser) of a learner: ``optim_actor`` -> actor, ``optim_critic`` -> critic, ``optimizer`` ->
+    policy."""
+    found = []
+    for name, value in vars(learner).items():
+        if isinstance(value, torch.optim.Optimizer):
+            label = name.removeprefix("optim_") if name.startswith("optim_") else name
+            found.append(("policy" if label == "optimizer" else label, value))
+    return found
+
+
+def _probe(tensors: list[torch.Tensor], device) -> torch.Tensor:
+    """A cheap finiteness probe of ``tensors`` (one fused kernel): the largest per-tensor L2 norm, non-finite when
+    an entry is NaN / inf -- or when a norm overflows float32 (:func:`_all_finite` then decides)."""
+    if not tensors:
+        return torch.zeros((), dtype=torch.float64, device=device)
+    tensors = [t.detach() for t in tensors]
+    norms = torch._foreach_norm(tensors) if hasattr(torch, "_foreach_norm") else [t.norm() for t in tensors]
+    return torch.stack([n.to(device, torch.float64) for n in norms]).max()
+
+
+def _all_finite(tensors: list[torch.Tensor]) -> bool:
+    return all(bool(torch.isfinite(t).all()) for t in tensors)
+
+
+def check_finite(ctx: TrainContext, *, reward: float | None = None, losses: dict | None = None,
+                 parameters: bool = True) -> None:
+    """Stop a diverging run: the step's mean ``reward``, after updates the ``losses`` and every optimiser's
+    gradient, and (``parameters``: before a checkpoint) the trained parameters must be finite (one host sync).
+    Otherwise writes ``<run dir>/failed.json`` and raises :class:`~ris_thz.training.state.TrainingDiverged`
+    naming the step and the quantities; the caller has not checkpointed this state, so the last good
+    ``checkpoint.pt`` stays. With finite gradients and a finite learning rate the parameters stay finite, so
+    checking them only before a checkpoint loses nothing.
+
+    A loss reported NaN before it was ever finite is a placeholder (DDPG's actor loss before the first actor
+    step), not a divergence; the gradient and parameter checks cover the first update."""
+    guard, learner, device = guard_state(ctx), ctx.learner, ctx.device
+    names: list[str] = []
+    values: list[torch.Tensor] = []
+    if reward is not None:
+        names.append("reward")
+        values.append(torch.as_tensor(float(reward), dtype=torch.float64, device=device))
+    optimizers, probed = _optimizers(learner), {}
+    updated = learner.num_updates != guard["updates"]
+    guard["updates"] = learner.num_updates
+    if updated:
+        for name, value in (losses or {}).items():
+            names.append(name)
+            values.append(torch.as_tensor(value).detach().reshape(-1)[0].to(device, torch.float64))
+    for label, opt in optimizers:
+        params = [p for group in opt.param_groups for p in group["params"]]
+        if updated:
+            probed[f"{label} gradient"] = [p.grad for p in params if p.grad is not None]
+        if parameters:
+            probed[f"{label} parameters"] = params
+    for name, tensors in probed.items():
+        names.append(name)
+        values.append(_probe(tensors, device))
+    if not names:
+        return
+    numbers = torch.stack(values).tolist()  # the one host sync
+    bad = []
+    for name, value in zip(names, numbers):
+        if math.isfinite(value) or (name in probed and _all_finite(probed[name])):  # finite, or a norm overflow
+            if name in (losses or {}):
+                guard["finite_losses"].add(name)
+            continue
+        if name in (losses or {}) and math.isnan(value) and name not in guard["finite_losses"]:
+            continue  # a placeholder, not a divergence
+        bad.append((name, value))
+    if bad:
+        _diverged(ctx, bad, optimizers)
+
+
+def _diverged(ctx: TrainContext, bad: list[tuple[str, float]], optimizers) -> None:
+    from ..rundir import FAILED_NAME, TrainingDiverged, write_json_atomic  # noqa: PLC0415
+
+    state, guard = ctx.state, guard_state(ctx)
+    quantities = {}
+    for name, value in bad:
+        if name.endswith(" gradient"):  # report the gradient's L2 norm (float64: no overflow)
+            opt = dict(optimizers)[name.removesuffix(" gradient")]
+            grads = [p.grad.detach().double() for g in opt.param_groups for p in g["params"] if p.grad is not None]
+            norm = float(torch.linalg.vector_norm(torch.stack([torch.linalg.vector_norm(g) for g in grads])))
+            quantities[f"{name} norm"] = norm
+        elif name.endswith(" parameters"):
+            quantities[name] = "non-finite"
+        else:
+            quantities[name] = value
+    what = ", ".join(f"{k} = {v:g}" if isinstance(v, float) else f"{k} {v}" for k, v in quantities.items())
+    run_dir = getattr(ctx.logger, "run_dir", None)
+    step_kept = guard["checkpoint_step"]
+    kept = (f"checkpoint.pt of step {step_kept} kept" if step_kept is not None else
+            "no checkpoint was written before")
+    record = {"status": "failed", "reason": "non-finite training quantity", "step": state.step,
+              "episode": state.episode, "quantities": {k: str(v) if isinstance(v, float) else v
+                                                         for k, v in quantities.items()},
+              "last_checkpoint_step": step_kept, "label": ctx.label}
+    message = f"training diverged at step {state.step}: {what}; {kept}"
+    hint = " (lower lr or set agent.grad_clip)"
+    record["message"] = message + hint
+    if run_dir is not None:
+        path = Path(run_dir) / FAILED_NAME
+        record["message"] = f"{message}; run marked failed in {path}{hint}"
+        try:
+            write_json_atomic(path, record)
+        except OSError:  # the record cannot be written: say so only in the message
+            record["message"] = f"{message}; could not write {path}{hint}"
+    message = record["message"]
+    raise TrainingDiverged(message, record)

@@ -1,0 +1,273 @@
+"""Every bad input is one line ``error: <key>: ...`` with exit code 2, no traceback, and leaves no run dir.
+
+Each row of the table runs in this process (one interpreter start instead of one per row) through the CLI's
+own code: rows that Hydra rejects, and every fifth row, through ``main()`` itself (argument parsing, both Hydra
+compositions, the run dir Hydra creates); the others through one composition and the app function under
+``clean_errors`` (``hydra_main.__wrapped__``: the same validation, message, exit code and run dir cleanup). A
+sample also runs as real subprocesses (``python -m ...``).
+"""
+
+from __future__ import annotations
+
+import contextlib
+import importlib
+import io
+import os
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+# (argv after the module, the key the error must name first, a fragment of the message)
+TRAIN_BAD = [
+    # Hydra's own errors: bad value type, unknown key, unknown group option, unparsable override
+    (["users=2.5"], "users", "expected an integer, got '2.5'"),
+    (["lr=abc"], "lr", "expected a number, got 'abc'"),
+    (["userz=4"], "userz", "did you mean 'users'?"),
+    (["scenario.noise_figre_db=1"], "scenario.noise_figre_db", "did you mean 'scenario.noise_figure_db'"),
+    (["agent=sumrate", "agent.batch_size=3"], "agent.batch_size", "not a key of the selected agent preset"),
+    (["scenario=nope"], "scenario", "no option 'nope'; available: iid, paper"),
+    (["agent=nope"], "agent", "no option 'nope'; available: ddpg, ddpg_paper, sumrate, td3"),
+    (["users=[1,"], "users=[1,", "cannot parse this override"),
+    (["hop=${nope}"], "hop", "Interpolation key 'nope' not found"),
+    # the paper's short keys
+    (["seed=-1"], "seed", "must be an integer in [0, 2**63 - 1], got -1"),
+    (["seed=9223372036854775808"], "seed", "2**63 - 1"),
+    (["hop=-1"], "hop", "must be an integer >= 0"),
+    (["users=0"], "users", "must be an integer >= 1"),
+    (["antennas=0"], "antennas", "must be an integer >= 1"),
+    (["ris_elements=0"], "ris_elements", "must be an integer >= 1"),
+    (["distance=0"], "distance", "must be a finite number > 0"),
+    (["distance=nan"], "distance", "got nan"),
+    (["tx_power_w=-1"], "tx_power_w", "must be a finite number > 0"),
+    (["rician_k=-1"], "rician_k", "must be a number >= 0 (inf allowed)"),
+    (["lr=0"], "lr", "must be a finite number > 0"),
+    (["lr=inf"], "lr", "got inf"),
+    (["lr=nan"], "lr", "got nan"),
+    (["device=tpu"], "device", "expected 'cpu', 'cuda' or 'cuda:N'"),
+    (["mode=sideways"], "mode", "expected one of ['heldout', 'online']"),
+    (["num_envs=0"], "num_envs", "must be null or an integer >= 1"),
+    (["eval_schemes=[zf_wf,nope]"], "eval_schemes", "unknown scheme(s) ['nope']"),
+    # scenario
+    (["scenario.noise_figure_db=nan"], "scenario.noise_figure_db", "must be a finite number, got nan"),
+    (["scenario.ris_offset_m=nan"], "scenario.ris_offset_m", "must be a finite number, got nan"),
+    (["scenario.frequency_hz=-1"], "scenario.frequency_hz", "must be > 0"),
+    (["scenario.blockage_probability=1.5"], "scenario.blockage_probability", "in [0, 1]"),
+    (["scenario.absorption.relative_humidity=120"], "scenario.absorption.relative_humidity", "in [0, 100]"),
+    (["scenario=iid", "scenario.snr_db=inf"], "scenario.snr_db", "must be a finite number, got inf"),
+    # budget, logger
+    (["budget.max_seconds=-1"], "budget.max_seconds", "null or a number >= 0 (0 = no cap)"),
+    (["budget.init_random_frames=-5"], "budget.init_random_frames", "must be an integer >= 0"),
+    (["budget.episodes=0"], "budget.episodes", "must be an integer >= 1"),
+    (["budget.checkpoint_interval=0"], "budget.checkpoint_interval", "must be an integer >= 1"),
+    (["budget.eval_seed_offset=-1"], "budget.eval_seed_offset", "must be an integer in [0, 2**62]"),
+    (["logger.log_interval=0"], "logger.log_interval", "must be an integer >= 1"),
+    # agent, network, env
+    (["agent.min_lr=-1"], "agent.min_lr", "must be a finite number >= 0"),
+    (["agent.grad_clip=-1"], "agent.grad_clip", ">= 0 (0 = off)"),
+    (["agent.reward_scale=nan"], "agent.reward_scale", "must be a finite number > 0, got nan"),
+    (["agent.gamma=1.5"], "agent.gamma", "in [0, 1]"),
+    (["agent.tau=0"], "agent.tau", "in (0, 1]"),
+    (["agent.buffer_size=8", "agent.batch_size=16"], "agent.batch_size", "<= agent.buffer_size=8"),
+    (["agent=td3", "agent.policy_delay=0"], "agent.policy_delay", "must be an integer >= 1"),
+    (["agent=sumrate", "agent.lr=-1"], "agent.lr", "must be a finite number > 0"),
+    (["network=gnn", "network.hidden=0"], "network.hidden", "must be an integer >= 1"),
+    (["network.actor_hidden=[]"], "network.actor_hidden", "a list of at least 1 integer(s) >= 1"),
+    (["env.correlation=2"], "env.correlation", "in [0, 1]"),
+    (["env.norm_samples=0"], "env.norm_samples", "must be an integer >= 1"),
+    (["env.init=method1", "users=9"], "env.init", "needs users <= antennas"),
+    # memory, resume, file system
+    (["hop=9", "ris_elements=1024"], "agent.buffer_size", "hop=9, ris_elements=1024"),
+    (["resume=/nonexistent/run"], "resume", "no such file '/nonexistent/run'"),
+]
+EVALUATE_BAD = [
+    (["seed=-1"], "seed", "must be an integer in [0, 2**63 - 1], got -1"),
+    (["batch_size=0"], "batch_size", "must be an integer >= 1, got 0"),
+    (["num_channels=0"], "num_channels", "must be an integer >= 1"),
+    (["distances=[1,nan]"], "distances", "finite number > 0"),
+    (["schemes=[nope]"], "schemes", "unknown scheme(s) ['nope']; known: align, ao"),
+    (["schemes=[]"], "schemes", "give at least one scheme"),
+    (["schemes=[ddpg]"], "checkpoint", "needs checkpoint="),
+    (["schemes=[ddpg]", "checkpoint=/nonexistent.pt"], "checkpoint", "no such file '/nonexistent.pt'"),
+    (["scenario.ris_offset_m=nan"], "scenario.ris_offset_m", "got nan"),
+    (["scenario.noise_figure_db=inf"], "scenario.noise_figure_db", "got inf"),
+    (["schemes=[ao]", "+solver_options.ao.foo=1"], "solver_options.ao", "unknown option(s) ['foo']"),
+    (["users=2.5"], "users", "expected an integer, got '2.5'"),
+    (["hop=-1"], "hop", "must be an integer >= 0"),
+]
+TRAIN_BASE = ["budget=smoke", "budget.num_threads=1"]
+EVALUATE_BASE = ["num_channels=2", "schemes=[zf_wf]"]
+# the sample that also runs as real subprocesses (one interpreter start each)
+SUBPROCESS_SAMPLE = [
+    ("ris_thz.train", ["users=2.5"], "users"),
+    ("ris_thz.train", ["scenario.noise_figure_db=nan"], "scenario.noise_figure_db"),
+    ("ris_thz.evaluate", ["scenario.ris_offset_m=nan"], "scenario.ris_offset_m"),
+]
+
+
+def _reset_hydra() -> None:
+    from hydra.core.global_hydra import GlobalHydra
+    from hydra.core.hydra_config import HydraConfig
+
+    GlobalHydra.instance().clear()
+    HydraConfig.instance().cfg = None
+
+
+def cli_inprocess(module: str, *args: str, hydra_dir: Path) -> tuple[int, str]:
+    """(exit code, stderr) of ``python -m <module> <args>`` run through its ``main()`` in this process."""
+    mod = importlib.import_module(module)
+    argv = sys.argv
+    sys.argv = [module, *args, f"hydra.run.dir={hydra_dir}"]
+    err = io.StringIO()
+    code = 0
+    _reset_hydra()
+    try:
+        with contextlib.redirect_stderr(err), contextlib.redirect_stdout(io.StringIO()):
+            mod.main()
+    except SystemExit as exit_:
+        code = exit_.code if isinstance(exit_.code, int) else 1
+    finally:
+        sys.argv = argv
+        _reset_hydra()
+    return code, err.getvalue()
+
+
+def cli_composed(module: str, *args: str) -> tuple[int, str] | None:
+    """(exit code, stderr) of the app function under ``clean_errors`` on one composition of ``args``; None when
+    Hydra rejects the composition (then only ``main()`` shows the CLI's answer)."""
+    from hydra import compose, initialize_config_dir
+
+    from ris_thz.config import CONF_DIR
+
+    mod = importlib.import_module(module)
+    _reset_hydra()
+    try:
+        with initialize_config_dir(config_dir=CONF_DIR, version_base=None):
+            cfg = compose(module.rsplit(".", 1)[-1], overrides=list(args))
+    except Exception:  # noqa: BLE001  (Hydra's own error)
+        return None
+    finally:
+        _reset_hydra()
+    err = io.StringIO()
+    code = 0
+    try:
+        with contextlib.redirect_stderr(err), contextlib.redirect_stdout(io.StringIO()):
+            mod.hydra_main.__wrapped__(cfg)
+    except SystemExit as exit_:
+        code = exit_.code if isinstance(exit_.code, int) else 1
+    return code, err.getvalue()
+
+
+def cli_subprocess(module: str, *args: str, tmp: Path, env: dict | None = None) -> subprocess.CompletedProcess:
+    full_env = {k: v for k, v in os.environ.items() if k != "HYDRA_FULL_ERROR"}
+    full_env.update({"WANDB_MODE": "disabled", **(env or {})})
+    return subprocess.run([sys.executable, "-m", module, *args, f"hydra.run.dir={tmp / 'hydra'}"],
+                          capture_output=True, text=True, timeout=300, env=full_env,
+                          cwd=Path(__file__).resolve().parent.parent)
+
+
+def error_lines(stderr: str) -> list[str]:
+    return [line for line in stderr.splitlines() if line.startswith("error:")]
+
+
+def assert_one_line_error(code: int, stderr: str, key: str, fragment: str = "") -> str:
+    assert code == 2, stderr
+    assert "Traceback" not in stderr, stderr
+    errors = error_lines(stderr)
+    assert len(errors) == 1, stderr
+    assert errors[0].startswith(f"error: {key}") and errors[0][len(f"error: {key}")] in ":= ", errors[0]
+    assert fragment in errors[0], errors[0]
+    return errors[0]
+
+
+def _cases():
+    rows = [("ris_thz.train", TRAIN_BASE, row) for row in TRAIN_BAD]
+    rows += [("ris_thz.evaluate", EVALUATE_BASE, row) for row in EVALUATE_BAD]
+    for i, (module, base, (args, key, fragment)) in enumerate(rows):
+        name = f"{module.split('.')[-1]} {' '.join(args)}"
+        yield pytest.param(module, [*base, *args], key, fragment, i % 5 == 0, id=name)
+
+
+def test_the_table_has_at_least_40_inputs():
+    assert len(TRAIN_BAD) + len(EVALUATE_BAD) >= 40
+
+
+@pytest.mark.parametrize("module,args,key,fragment,full_cli", list(_cases()))
+def test_bad_input_is_one_error_line_exit_2_and_no_run_dir(module, args, key, fragment, full_cli, tmp_path):
+    hydra_dir, out_dir = tmp_path / "hydra", tmp_path / "out"
+    t0 = time.perf_counter()
+    result = None if full_cli else cli_composed(module, *args, f"out_dir={out_dir}")
+    if result is None:
+        result = cli_inprocess(module, *args, f"out_dir={out_dir}", hydra_dir=hydra_dir)
+    code, stderr = result
+    seconds = time.perf_counter() - t0
+    assert_one_line_error(code, stderr, key, fragment)
+    assert not hydra_dir.exists() and not out_dir.exists(), "a rejected run left a run dir behind"
+    assert seconds < 20, f"{seconds:.1f} s: bad inputs must fail in validation, before any work"
+
+
+def test_a_file_system_error_is_one_line(tmp_path):
+    blocker = tmp_path / "a_file"
+    blocker.write_text("")
+    code, stderr = cli_inprocess("ris_thz.train", *TRAIN_BASE, f"out_dir={blocker / 'run'}",
+                                 hydra_dir=tmp_path / "hydra")
+    assert_one_line_error(code, stderr, "out_dir", "Not a directory")
+
+
+def test_suspicious_but_legal_values_warn_and_do_not_fail(caplog):
+    from hydra import compose, initialize_config_dir
+
+    from ris_thz.config import CONF_DIR, effective_config
+
+    _reset_hydra()
+    with initialize_config_dir(config_dir=CONF_DIR, version_base=None):
+        cfg = compose("train", overrides=[*TRAIN_BASE, "scenario.noise_figure_db=-50", "lr=2"])
+    with caplog.at_level("WARNING", logger="ris_thz.config"):
+        effective_config(cfg)
+    text = caplog.text
+    assert "scenario.noise_figure_db: -50 dB < 0 dB" in text
+    assert "lr: 2 > 1 is an unusually large learning rate" in text
+
+
+def test_valid_input_passes_validation_unchanged():
+    """The validation only rejects: a valid config's effective form is what it was (same seed, same numbers)."""
+    from hydra import compose, initialize_config_dir
+    from omegaconf import OmegaConf
+
+    from ris_thz.config import CONF_DIR, effective_config, validate_train_config
+
+    _reset_hydra()
+    with initialize_config_dir(config_dir=CONF_DIR, version_base=None):
+        for overrides in ([], ["agent=td3"], ["agent=sumrate", "network=gnn"], ["agent=ddpg_paper", "hop=0"],
+                          ["scenario=iid", "hop=1", "users=4", "antennas=4", "ris_elements=4", "mode=online"],
+                          ["scenario.rician_k_h=inf", "budget.max_seconds=0", "env.observation=cascaded"]):
+            cfg = compose("train", overrides=[*TRAIN_BASE, *overrides])
+            before = OmegaConf.to_container(cfg, resolve=True)
+            validate_train_config(cfg)
+            assert OmegaConf.to_container(cfg, resolve=True) == before
+            effective_config(cfg)
+
+
+def test_hydra_full_error_keeps_the_full_trace(tmp_path, monkeypatch):
+    from hydra.errors import ConfigCompositionException
+
+    monkeypatch.setenv("HYDRA_FULL_ERROR", "1")
+    mod = importlib.import_module("ris_thz.train")
+    monkeypatch.setattr(sys, "argv", ["ris_thz.train", "users=2.5", f"hydra.run.dir={tmp_path / 'h'}"])
+    _reset_hydra()
+    try:
+        with pytest.raises(ConfigCompositionException):
+            mod.main()
+    finally:
+        _reset_hydra()
+
+
+@pytest.mark.parametrize("module,args,key", SUBPROCESS_SAMPLE,
+                         ids=[f"{m.split('.')[-1]} {' '.join(a)}" for m, a, _ in SUBPROCESS_SAMPLE])
+def test_bad_input_through_a_real_subprocess(module, args, key, tmp_path):
+    base = TRAIN_BASE if module == "ris_thz.train" else EVALUATE_BASE
+    proc = cli_subprocess(module, *base, *args, f"out_dir={tmp_path / 'out'}", tmp=tmp_path)
+    assert_one_line_error(proc.returncode, proc.stderr, key)
+    assert not (tmp_path / "hydra").exists() and not (tmp_path / "out").exists()
