@@ -4,7 +4,7 @@ defaults:
   - scenario: paper_aperture   # the RIS carries the link here (aperture elements, blocked direct path); scenario=paper: the literal reading
   - env: default
   - agent: ddpg
-  - network: small      # 128 x 128: `make train` in ~4 min on 2 cores; network=paper (512) for budget=paper
+  - network: small      # 128 x 128: `make train` in ~9 min on 2 idle cores (8 updates/s at I=2, N=64); network=paper (512) for budget=paper
   - budget: quick
   - logger: csv
   - _self_
