@@ -23,10 +23,10 @@ from pathlib import Path
 import hydra
 from omegaconf import DictConfig
 
-from .config import CONF_DIR
+from .config import CONF_DIR, known_keys
 from .experiments import config as _schema  # noqa: F401  (registers figures_schema)
 from .experiments.suite import replot, run_figures, select
-from .rundir import clean_errors, hydra_run_dir, prepare_run_dir
+from .rundir import clean_errors, hydra_cli, hydra_run_dir, prepare_run_dir
 
 APP_KEYS = ("only", "replot", "out_dir")  # figures-app options that are not passed on to each figure
 
@@ -44,7 +44,7 @@ def task_overrides() -> list[str]:
 
 @hydra.main(version_base=None, config_path=CONF_DIR, config_name="figures")
 @clean_errors
-def main(cfg: DictConfig) -> None:
+def hydra_main(cfg: DictConfig) -> None:
     if cfg.replot:
         replot(Path(cfg.replot), cfg.scale)
         return
@@ -58,6 +58,8 @@ def main(cfg: DictConfig) -> None:
     prepare_run_dir(out, cfg)
     run_figures(names, cfg.scale, out, overrides)
 
+
+main = hydra_cli(hydra_main, known_keys)  # Hydra's own errors as one line, exit code 2 (like train / evaluate)
 
 if __name__ == "__main__":
     main()

@@ -271,3 +271,11 @@ def test_bad_input_through_a_real_subprocess(module, args, key, tmp_path):
     proc = cli_subprocess(module, *base, *args, f"out_dir={tmp_path / 'out'}", tmp=tmp_path)
     assert_one_line_error(proc.returncode, proc.stderr, key)
     assert not (tmp_path / "hydra").exists() and not (tmp_path / "out").exists()
+
+
+@pytest.mark.parametrize("args,key", [(["userz=4"], "userz"), (["scale=nope"], "scale"), (["scenario=nope"], "scenario")])
+def test_figures_app_bad_input_is_one_line_exit_2(tmp_path, args, key):
+    code, err = cli_inprocess("ris_thz.figures", *args, hydra_dir=tmp_path / "h")
+    lines = [l for l in err.splitlines() if l.strip()]
+    assert code == 2 and "Traceback" not in err
+    assert len([l for l in lines if l.startswith("error:")]) == 1 and key in err
