@@ -77,12 +77,22 @@ def versions() -> dict[str, str]:
 
 
 def prepare_run_dir(out_dir: str | Path, cfg: DictConfig | None = None) -> Path:
-    """Create ``out_dir`` and store ``config.yaml`` (resolved) and ``run_info.json`` (versions, commit)."""
+    """Create ``out_dir`` and store ``config.yaml`` (resolved) and ``run_info.json`` (versions, commit, argv).
+
+    A dir that has a ``run_info.json`` already (a resumed run) keeps the original invocation and appends this
+    one to its ``resumed`` list."""
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     if cfg is not None:
         write_text_atomic(out / "config.yaml", OmegaConf.to_yaml(cfg, resolve=True))
-    info = {"versions": versions(), "git_commit": git_commit(), "argv": sys.argv}
+    info = {"versions": versions(), "git_commit": git_commit(), "argv": list(sys.argv)}
+    try:
+        first = json.loads((out / "run_info.json").read_text())
+    except (OSError, ValueError):
+        first = None
+    if isinstance(first, dict) and "argv" in first:
+        first.setdefault("resumed", []).append(info)
+        info = first
     write_json_atomic(out / "run_info.json", info)
     return out
 

@@ -42,10 +42,26 @@ def hydra_main(cfg: DictConfig) -> None:
     out_dir = cfg.out_dir or hydra_run_dir()
     if cfg.get("resume"):  # the checkpoint is read safely and named as the user typed it, before any write
         load_checkpoint(cfg.resume, key="resume")
+        refuse_resume_overrides()
         resume = Path(cfg.resume)
         out_dir = resume if resume.is_dir() else resume.parent
     run(cfg, out_dir)
     (Path(out_dir) / FAILED_NAME).unlink(missing_ok=True)  # a resumed run that finished is no longer failed
+
+
+def refuse_resume_overrides() -> None:
+    """A resumed run continues with the config it started with (its checkpoint's), so any other override on the
+    command line would be dropped silently: refuse it instead."""
+    from hydra.core.hydra_config import HydraConfig
+
+    try:
+        task = list(HydraConfig.get().overrides.task)
+    except ValueError:  # not under @hydra.main
+        return
+    extra = [o for o in task if o.split("=", 1)[0].lstrip("+~") != "resume"]
+    if extra:
+        raise ValueError(f"resume: a resumed run continues with the config it started with (its config.yaml); "
+                         f"drop {' '.join(extra)} (to change settings, start a new run)")
 
 
 main = hydra_cli(hydra_main, known_keys)  # Hydra's own errors as one line, exit code 2

@@ -12,6 +12,7 @@ from __future__ import annotations
 import contextlib
 import importlib
 import io
+import json
 import os
 import subprocess
 import sys
@@ -279,3 +280,23 @@ def test_figures_app_bad_input_is_one_line_exit_2(tmp_path, args, key):
     lines = [l for l in err.splitlines() if l.strip()]
     assert code == 2 and "Traceback" not in err
     assert len([l for l in lines if l.startswith("error:")]) == 1 and key in err
+
+
+def test_resume_refuses_overrides_and_keeps_the_original_invocation(tmp_path):
+    run_dir = tmp_path / "run"
+    code, err = cli_inprocess("ris_thz.train", "budget=smoke", "hop=1", "eval_schemes=[zf_wf]", f"out_dir={run_dir}",
+                              hydra_dir=tmp_path / "h1")
+    assert code == 0, err
+    first = json.loads((run_dir / "run_info.json").read_text())
+    checkpoint = (run_dir / "checkpoint.pt").read_bytes()
+    # a size override on resume would be dropped silently (the run keeps its saved config): refused instead
+    code, err = cli_inprocess("ris_thz.train", f"resume={run_dir}", "users=8", hydra_dir=tmp_path / "h2")
+    assert code == 2 and "Traceback" not in err
+    assert [l for l in err.splitlines() if l.startswith("error:")] == [
+        l for l in err.splitlines() if l.startswith("error: resume:") and "users=8" in l]
+    assert (run_dir / "checkpoint.pt").read_bytes() == checkpoint  # nothing touched
+    code, err = cli_inprocess("ris_thz.train", f"resume={run_dir}", hydra_dir=tmp_path / "h3")
+    assert code == 0, err
+    info = json.loads((run_dir / "run_info.json").read_text())
+    assert info["argv"] == first["argv"]  # the original command line is kept ...
+    assert len(info["resumed"]) == 1 and f"resume={run_dir}" in info["resumed"][0]["argv"]  # ... and the resume added
