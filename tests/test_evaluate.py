@@ -89,3 +89,21 @@ def test_ddpg_scheme_loads_a_training_run_and_is_evaluated_on_the_same_channels(
     assert all(math.isfinite(r["sum_rate"]) and r["sum_rate"] > 0 for r in result["rows"])
     with pytest.raises(ValueError, match="checkpoint"):
         evaluate(compose_eval([*small, "num_channels=2", "schemes=[ddpg]"]), tmp_path / "eval2")
+
+
+def test_the_sumrate_gnn_checkpoint_loads_in_evaluate_and_matches_its_single_action(tmp_path):
+    """Every agent's checkpoint loads in ``evaluate checkpoint=`` (ddpg and td3 are tested beside): the critic-free
+    learner with the GNN, evaluated on the training run's own held-out channels, gives its summary's number."""
+    from ris_thz.train import run
+
+    small = ["scenario=paper_aperture", "hop=1", "users=2", "antennas=4", "ris_elements=8"]
+    with initialize_config_dir(config_dir=CONF_DIR, version_base=None):
+        train_cfg = compose("train", overrides=[*small, "agent=sumrate", "network=gnn", "network.hidden=16",
+                                                "budget=smoke", "num_envs=4", "eval_schemes=[]",
+                                                "budget.eval_refine_steps=1", "budget.eval_polish_iters=0"])
+    summary = run(train_cfg, tmp_path / "train", progress=False)
+    cfg = compose_eval([*small, "num_channels=8", "seed=10000", "schemes=[zf_wf,policy]",
+                        f"checkpoint={tmp_path / 'train'}"])  # seed 0 + eval_seed_offset: the run's held-out set
+    by = {s["scheme"]: s for s in evaluate(cfg, tmp_path / "eval")["summary"]}
+    assert set(by) == {"zf_wf", "sumrate_heldout"} and by["sumrate_heldout"]["n"] == 8
+    assert abs(by["sumrate_heldout"]["mean_sum_rate"] - summary["policy_single_action"]["mean_sum_rate"]) < 1e-5
