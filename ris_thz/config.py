@@ -174,19 +174,10 @@ def effective_config(cfg: DictConfig) -> DictConfig:
             cfg.num_envs = int(cfg.budget.eval_channels)
         elif cfg.num_envs is None:
             cfg.num_envs = HELDOUT_NUM_ENVS
-    b = cfg.budget
-    for name in ("episodes", "episode_steps", "eval_channels", "eval_refine_steps", "checkpoint_interval"):
-        if int(b[name]) < 1:
-            raise ValueError(f"budget.{name}: must be >= 1, got {b[name]}")
-    if int(b.eval_polish_iters) < 0:
-        raise ValueError(f"budget.eval_polish_iters: must be >= 0, got {b.eval_polish_iters}")
-    if b.eval_polish_solver not in POLISH_SOLVERS:
+    # ranges were checked by validate_train_config (budget, num_envs, logger); what needs the resolved config:
+    if cfg.budget.eval_polish_solver not in POLISH_SOLVERS:
         raise ValueError(f"budget.eval_polish_solver: expected one of {list(POLISH_SOLVERS)}, "
-                         f"got {b.eval_polish_solver!r}")
-    if int(cfg.num_envs) < 1:
-        raise ValueError(f"num_envs: must be >= 1, got {cfg.num_envs}")
-    if cfg.logger.log_interval < 1:
-        raise ValueError(f"logger.log_interval: must be >= 1, got {cfg.logger.log_interval}")
+                         f"got {cfg.budget.eval_polish_solver!r}")
     _check_effective_env(cfg)
     check_replay_memory(cfg)
     return cfg

@@ -108,12 +108,17 @@ def evaluate_run(cfg: DictConfig, out: Path, label: str, eval_set, eval_seed: in
     scenario = as_scenario_config(cfg.scenario)
     steps = int(cfg.budget.eval_refine_steps)
     t0 = time.perf_counter()
+    single = None
     if cfg.mode == "online":
         rate, tries = state.best.sum_rate.cpu(), state.step
     else:
-        rate, tries = evaluate_policy(out, eval_set, refine_steps=steps, device=device)[0], steps
+        rate, _, phases = evaluate_policy(out, eval_set, refine_steps=steps, device=device)
+        tries = steps
+        if steps == 1 and not float(cfg.agent.get("eval_noise_sigma", 0.0)):
+            single, single_phases = rate, phases  # one noiseless step is the single action: do not run it twice
     ms = 1e3 * (time.perf_counter() - t0) / eval_set.batch_size
-    single, _, single_phases = evaluate_policy(out, eval_set, refine_steps=1, device=device, noise_sigma=0.0)
+    if single is None:
+        single, _, single_phases = evaluate_policy(out, eval_set, refine_steps=1, device=device, noise_sigma=0.0)
     return policy_summary(label=label, mode=cfg.mode, channels=eval_set, seed=eval_seed, power=tx_power_w(scenario),
                           bandwidth_hz=float(scenario.bandwidth_hz), schemes=list(cfg.eval_schemes or []),
                           policy_rate=rate, policy_ms=ms, single_rate=single, tries=int(tries), refine_steps=steps,
