@@ -16,6 +16,9 @@ device: cpu
 num_channels: 256
 
 hydra:
+  callbacks:
+    sweep_summary:  # multirun: sweep_summary.csv / .json in the sweep dir (ris_thz/sweep.py)
+      _target_: ris_thz.sweep.SweepSummary
   job:
     chdir: false
     config:

@@ -23,6 +23,9 @@ mode: heldout
 num_envs: null    # B: null -> 64 (heldout) or budget.eval_channels (online: env b serves channel b)
 
 hydra:
+  callbacks:
+    sweep_summary:  # multirun: sweep_summary.csv / .json in the sweep dir (ris_thz/sweep.py)
+      _target_: ris_thz.sweep.SweepSummary
   job:
     chdir: false
     config:

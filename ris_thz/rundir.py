@@ -226,30 +226,41 @@ def os_error_line(err: OSError) -> str:
 def clean_errors(fn: Callable) -> Callable:
     """CLI guard: a ValueError becomes one line ``error: ...`` on stderr and exit code 2, no traceback, and the
     rejected run leaves no run dir behind; a file-system error likewise; a diverged run (non-finite loss,
-    reward or gradient) one line and exit code 3, its dir, last good checkpoint and ``failed.json`` kept."""
+    reward or gradient) one line and exit code 3, its dir, last good checkpoint and ``failed.json`` kept.
+    In a Hydra multirun nothing exits: the job (any error, a crash included) is recorded in its dir's
+    ``failed.json`` (:func:`ris_thz.sweep.record_failed_job`) and the launcher runs the next one."""
 
     @functools.wraps(fn)
     def wrapper(*args, **kwargs):
         cfg = args[0] if args else kwargs.get("cfg")
         cleanup = _RejectedRunCleanup(cfg)
+        job_dir, _, multirun = _hydra_job()
         try:
             return fn(*args, **kwargs)
         except ValueError as err:
             cleanup()
-            print(f"error: {one_line(str(err))}", file=sys.stderr)
-            raise SystemExit(EXIT_BAD_INPUT) from None
+            code, line, caught = EXIT_BAD_INPUT, one_line(str(err)), err
         except OSError as err:
             cleanup()
             out = _get(cfg, "out_dir")
             inside = out and err.filename is not None and str(err.filename).startswith(str(out))
-            print(f"error: {'out_dir: ' if inside else ''}{os_error_line(err)}", file=sys.stderr)
-            raise SystemExit(EXIT_BAD_INPUT) from None
+            code, line, caught = EXIT_BAD_INPUT, f"{'out_dir: ' if inside else ''}{os_error_line(err)}", err
         except KeyboardInterrupt:
             print("interrupted: the last checkpoint and results on disk are complete", file=sys.stderr)
             raise SystemExit(130) from None
         except TrainingDiverged as err:
-            print(f"error: {err}", file=sys.stderr)
-            raise SystemExit(EXIT_DIVERGED) from None
+            code, line, caught = EXIT_DIVERGED, str(err), err
+        except Exception as err:  # noqa: BLE001  (a bug: in a sweep recorded, the other jobs still run)
+            if not multirun:
+                raise
+            code, line, caught = 1, f"{type(err).__name__}: {one_line(str(err))}", err
+        print(f"error: {line}", file=sys.stderr)
+        if multirun:  # the job is recorded as failed in its dir and the launcher goes on with the next one
+            from .sweep import record_failed_job
+
+            record_failed_job(job_dir, caught, code, line)
+            return None
+        raise SystemExit(code)
 
     return wrapper
 
@@ -317,10 +328,10 @@ def hydra_cli(main: Callable[[], Any], known_keys: Callable[[str], list[str]] | 
     def wrapper():
         previous = os.environ.get("HYDRA_FULL_ERROR")
         if previous == "1":
-            return main()
+            return _sweep_exit(main())
         os.environ["HYDRA_FULL_ERROR"] = "1"  # Hydra then raises instead of printing a trace and exiting 1
         try:
-            return main()
+            result = main()
         except Exception as err:
             line = hydra_error_line(err, known_keys)  # before OSError: Hydra's MissingConfigException is an IOError
             if line is None and isinstance(err, OSError):
@@ -334,5 +345,15 @@ def hydra_cli(main: Callable[[], Any], known_keys: Callable[[str], list[str]] | 
                 os.environ.pop("HYDRA_FULL_ERROR", None)
             else:
                 os.environ["HYDRA_FULL_ERROR"] = previous
+        return _sweep_exit(result)
 
     return wrapper
+
+
+def _sweep_exit(result):
+    """``result``, or exit code :data:`ris_thz.sweep.EXIT_SWEEP_FAILED` after a multirun with failed jobs."""
+    from .sweep import EXIT_SWEEP_FAILED, last_sweep_failures
+
+    if last_sweep_failures():
+        raise SystemExit(EXIT_SWEEP_FAILED)
+    return result

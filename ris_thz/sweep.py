@@ -1,0 +1,168 @@
+"""Hydra multirun bookkeeping: a failed job is recorded in its dir and the sweep goes on; one summary per sweep.
+
+Under ``-m`` (any launcher: basic, joblib ``hydra/launcher=parallel``, submitit ``local`` / ``slurm``) a job that
+is rejected (bad input, exit code 2), diverges (exit code 3) or crashes writes ``failed.json`` into its own dir
+(:func:`record_failed_job`, called by :func:`ris_thz.rundir.clean_errors`) and returns normally, so the launcher
+runs the other jobs. At the end :class:`SweepSummary` (a Hydra callback, ``hydra.callbacks`` in
+``conf/train.yaml`` / ``conf/evaluate.yaml``) reads every job dir and writes ``sweep_summary.csv`` and
+``sweep_summary.json`` into the sweep dir: one row per job with its overrides, status
+(``ok`` / ``rejected`` / ``diverged`` / ``crashed`` / ``missing``), error and key metrics. The sweep's exit code
+is 0 when every job is ``ok``, else :data:`EXIT_SWEEP_FAILED`.
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import json
+import math
+import sys
+import traceback
+from pathlib import Path
+from typing import Any
+
+from .rundir import FAILED_NAME, write_json_atomic, write_text_atomic
+
+EXIT_SWEEP_FAILED = 4  # a multirun finished, but at least one job did not (see sweep_summary.csv)
+SUMMARY_NAME = "sweep_summary"
+STATUS_BY_EXIT = {2: "rejected", 3: "diverged"}
+_LAST_SWEEP: dict[str, Any] = {}  # what the last on_multirun_end saw (the CLI turns failures into the exit code)
+
+
+def record_failed_job(job_dir: Path | None, err: BaseException, exit_code: int, line: str) -> None:
+    """Write ``<job dir>/failed.json`` (status, exit code, the one-line error; a crash's traceback too). A
+    diverged run's own record (the guard's, with step and quantities) is kept and completed."""
+    if job_dir is None:
+        return
+    path = Path(job_dir) / FAILED_NAME
+    try:
+        record = json.loads(path.read_text()) if exit_code == 3 and path.is_file() else {}
+    except (OSError, ValueError):
+        record = {}
+    record.update(status=STATUS_BY_EXIT.get(exit_code, "crashed"), exit_code=exit_code, error=line)
+    if exit_code not in STATUS_BY_EXIT:
+        record["traceback"] = "".join(traceback.format_exception(type(err), err, err.__traceback__))
+    try:
+        write_json_atomic(path, record)
+    except OSError:  # the job dir itself is what failed: the line on stderr is all there is
+        pass
+
+
+# ---- the summary -----------------------------------------------------------------------------------------
+def _overrides(job_dir: Path) -> list[str]:
+    try:
+        from omegaconf import OmegaConf
+
+        return [str(o) for o in OmegaConf.load(job_dir / ".hydra" / "overrides.yaml")]
+    except Exception:  # noqa: BLE001  (no or unreadable overrides file)
+        return []
+
+
+def _finite(x) -> bool:
+    return isinstance(x, (int, float)) and not isinstance(x, bool) and math.isfinite(x)
+
+
+def key_metrics(summary: dict) -> dict[str, float]:
+    """The numbers a sweep table shows from a job's ``summary.json``: a training run's single action, result
+    and ratios (to the best classical scheme, AO, random search, theta = 1); an evaluation's mean sum rate per
+    scheme at its first distance."""
+    out: dict[str, float] = {}
+    label = summary.get("label")
+    schemes = summary.get("schemes") or {}
+    if label and label in schemes:  # a training run
+        out["mean_sum_rate"] = schemes[label].get("mean_sum_rate")
+        single = summary.get("policy_single_action") or {}
+        out["single_action_sum_rate"] = single.get("mean_sum_rate")
+        for scheme, ratio in (single.get("ratio_to") or {}).items():
+            out[f"single_action_ratio_to_{scheme}"] = ratio
+        out["ratio_to_best_classical"] = summary.get("ratio_to_best_classical")
+        out["ratio_to_random_search"] = summary.get("ratio_to_random_search")
+        out["ratio_to_theta_one"] = (summary.get("theta_one") or {}).get("ratio")
+        out["train_seconds"] = (summary.get("train") or {}).get("seconds_this_session")
+    else:  # an evaluation: rows of {distance_m, scheme, mean_sum_rate, ...}; the first distance's
+        rows = summary.get("summary") or []
+        first = rows[0].get("distance_m") if rows and isinstance(rows[0], dict) else None
+        for row in rows:
+            if isinstance(row, dict) and row.get("distance_m") == first:
+                out[f"{row.get('scheme')}_mean_sum_rate"] = row.get("mean_sum_rate")
+    return {k: float(v) for k, v in out.items() if _finite(v)}
+
+
+def job_row(job_dir: Path) -> dict[str, Any]:
+    """One job: its dir, overrides, status, exit code, error and :func:`key_metrics`."""
+    row: dict[str, Any] = {"job": job_dir.name, "overrides": " ".join(_overrides(job_dir)), "status": "missing",
+                           "exit_code": "", "error": ""}
+    failed = job_dir / FAILED_NAME
+    if failed.is_file():
+        try:
+            record = json.loads(failed.read_text())
+        except (OSError, ValueError):
+            record = {}
+        row.update(status=record.get("status", "crashed"), exit_code=record.get("exit_code", ""),
+                   error=record.get("error", record.get("message", "")))
+        return row
+    summary = job_dir / "summary.json"
+    if summary.is_file():
+        try:
+            row.update(status="ok", exit_code=0, **key_metrics(json.loads(summary.read_text())))
+        except (OSError, ValueError):
+            row.update(status="crashed", error="summary.json unreadable")
+    return row
+
+
+def job_dirs(sweep_dir: Path) -> list[Path]:
+    """The sweep's job dirs (those with Hydra's ``.hydra/``), in job-number order."""
+    dirs = [p.parent.parent for p in Path(sweep_dir).glob("*/.hydra/overrides.yaml")]
+
+    def number(p: Path):
+        head = p.name.split("_", 1)[0]
+        return (int(head), p.name) if head.isdigit() else (sys.maxsize, p.name)
+
+    return sorted(dirs, key=number)
+
+
+def write_sweep_summary(sweep_dir: str | Path) -> dict[str, Any]:
+    """Write ``sweep_summary.csv`` / ``.json`` into ``sweep_dir``; returns {rows, counts, path}."""
+    sweep_dir = Path(sweep_dir)
+    rows = [job_row(d) for d in job_dirs(sweep_dir)]
+    fixed = ["job", "overrides", "status", "exit_code", "error"]
+    metrics = sorted({k for r in rows for k in r} - set(fixed))
+    buf = io.StringIO()
+    writer = csv.DictWriter(buf, fieldnames=fixed + metrics, restval="")
+    writer.writeheader()
+    writer.writerows(rows)
+    counts: dict[str, int] = {}
+    for r in rows:
+        counts[r["status"]] = counts.get(r["status"], 0) + 1
+    write_text_atomic(sweep_dir / f"{SUMMARY_NAME}.csv", buf.getvalue())
+    write_json_atomic(sweep_dir / f"{SUMMARY_NAME}.json", {"sweep_dir": str(sweep_dir), "counts": counts,
+                                                           "jobs": rows})
+    return {"rows": rows, "counts": counts, "path": sweep_dir / f"{SUMMARY_NAME}.csv"}
+
+
+def last_sweep_failures() -> int:
+    """Jobs of the last summarised sweep in this process that did not finish ``ok`` (0 if none ran)."""
+    return int(_LAST_SWEEP.get("failed", 0))
+
+
+try:
+    from hydra.experimental.callback import Callback
+except ImportError:  # pragma: no cover  (hydra is a dependency; keeps the module importable without it)
+    Callback = object
+
+
+class SweepSummary(Callback):
+    """Hydra callback: after a multirun, the sweep summary (:func:`write_sweep_summary`) and one line."""
+
+    def on_multirun_end(self, config, **kwargs) -> None:
+        sweep_dir = Path(str(config.hydra.sweep.dir))
+        try:
+            result = write_sweep_summary(sweep_dir)
+        except OSError as err:
+            print(f"warning: sweep summary not written: {err}", file=sys.stderr)
+            return
+        failed = sum(n for status, n in result["counts"].items() if status != "ok")
+        _LAST_SWEEP.update(failed=failed, path=str(result["path"]))
+        counts = ", ".join(f"{n} {status}" for status, n in sorted(result["counts"].items()))
+        print(f"sweep: {len(result['rows'])} jobs ({counts}) -> {result['path']}",
+              file=sys.stderr if failed else sys.stdout)
