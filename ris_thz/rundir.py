@@ -122,6 +122,32 @@ class TrainingDiverged(RuntimeError):
         super().__init__(message)
         self.record = record
 
+EXIT_SWEEP_FAILED = 4  # a multirun finished, but at least one job did not (see its sweep_summary.csv)
+_STATUS_BY_EXIT = {EXIT_BAD_INPUT: "rejected", EXIT_DIVERGED: "diverged"}  # anything else: "crashed"
+LAST_SWEEP: dict[str, Any] = {}  # set by ris_thz.sweep.SweepSummary after a multirun: {failed, path}
+
+
+def record_failed_job(job_dir: Path | None, err: BaseException, exit_code: int, line: str) -> None:
+    """A multirun job's ``failed.json``: status, exit code, the one-line error (a crash's traceback too). A
+    diverged run's own record (the guard's: step and quantities) is kept and completed."""
+    if job_dir is None:
+        return
+    import traceback
+
+    path = Path(job_dir) / FAILED_NAME
+    try:
+        record = json.loads(path.read_text()) if exit_code == EXIT_DIVERGED and path.is_file() else {}
+    except (OSError, ValueError):
+        record = {}
+    record.update(status=_STATUS_BY_EXIT.get(exit_code, "crashed"), exit_code=exit_code, error=line)
+    if exit_code not in _STATUS_BY_EXIT:
+        record["traceback"] = "".join(traceback.format_exception(type(err), err, err.__traceback__))
+    try:
+        write_json_atomic(path, record)
+    except OSError:  # the job dir itself is what failed: the line on stderr is all there is
+        pass
+
+
 _EPHEMERAL = {".hydra", "config.yaml", "run_info.json"}  # what a run writes before it does any work
 
 
@@ -228,7 +254,7 @@ def clean_errors(fn: Callable) -> Callable:
     rejected run leaves no run dir behind; a file-system error likewise; a diverged run (non-finite loss,
     reward or gradient) one line and exit code 3, its dir, last good checkpoint and ``failed.json`` kept.
     In a Hydra multirun nothing exits: the job (any error, a crash included) is recorded in its dir's
-    ``failed.json`` (:func:`ris_thz.sweep.record_failed_job`) and the launcher runs the next one."""
+    ``failed.json`` (:func:`record_failed_job`) and the launcher runs the next one."""
 
     @functools.wraps(fn)
     def wrapper(*args, **kwargs):
@@ -256,8 +282,6 @@ def clean_errors(fn: Callable) -> Callable:
             code, line, caught = 1, f"{type(err).__name__}: {one_line(str(err))}", err
         print(f"error: {line}", file=sys.stderr)
         if multirun:  # the job is recorded as failed in its dir and the launcher goes on with the next one
-            from .sweep import record_failed_job
-
             record_failed_job(job_dir, caught, code, line)
             return None
         raise SystemExit(code)
@@ -351,9 +375,7 @@ def hydra_cli(main: Callable[[], Any], known_keys: Callable[[str], list[str]] | 
 
 
 def _sweep_exit(result):
-    """``result``, or exit code :data:`ris_thz.sweep.EXIT_SWEEP_FAILED` after a multirun with failed jobs."""
-    from .sweep import EXIT_SWEEP_FAILED, last_sweep_failures
-
-    if last_sweep_failures():
+    """``result``, or exit code :data:`EXIT_SWEEP_FAILED` after a multirun whose summary lists failed jobs."""
+    if LAST_SWEEP.get("failed"):
         raise SystemExit(EXIT_SWEEP_FAILED)
     return result

@@ -2,7 +2,7 @@
 
 Under ``-m`` (any launcher: basic, joblib ``hydra/launcher=parallel``, submitit ``local`` / ``slurm``) a job that
 is rejected (bad input, exit code 2), diverges (exit code 3) or crashes writes ``failed.json`` into its own dir
-(:func:`record_failed_job`, called by :func:`ris_thz.rundir.clean_errors`) and returns normally, so the launcher
+(:func:`ris_thz.rundir.record_failed_job`, called by :func:`ris_thz.rundir.clean_errors`) and returns normally, so the launcher
 runs the other jobs. At the end :class:`SweepSummary` (a Hydra callback, ``hydra.callbacks`` in
 ``conf/train.yaml`` / ``conf/evaluate.yaml``) reads every job dir and writes ``sweep_summary.csv`` and
 ``sweep_summary.json`` into the sweep dir: one row per job with its overrides, status
@@ -17,35 +17,14 @@ import io
 import json
 import math
 import sys
-import traceback
 from pathlib import Path
 from typing import Any
 
-from .rundir import FAILED_NAME, write_json_atomic, write_text_atomic
+from .rundir import EXIT_SWEEP_FAILED, FAILED_NAME, LAST_SWEEP, write_json_atomic, write_text_atomic
 
-EXIT_SWEEP_FAILED = 4  # a multirun finished, but at least one job did not (see sweep_summary.csv)
+__all__ = ["EXIT_SWEEP_FAILED", "SweepSummary", "job_row", "key_metrics", "write_sweep_summary"]
+
 SUMMARY_NAME = "sweep_summary"
-STATUS_BY_EXIT = {2: "rejected", 3: "diverged"}
-_LAST_SWEEP: dict[str, Any] = {}  # what the last on_multirun_end saw (the CLI turns failures into the exit code)
-
-
-def record_failed_job(job_dir: Path | None, err: BaseException, exit_code: int, line: str) -> None:
-    """Write ``<job dir>/failed.json`` (status, exit code, the one-line error; a crash's traceback too). A
-    diverged run's own record (the guard's, with step and quantities) is kept and completed."""
-    if job_dir is None:
-        return
-    path = Path(job_dir) / FAILED_NAME
-    try:
-        record = json.loads(path.read_text()) if exit_code == 3 and path.is_file() else {}
-    except (OSError, ValueError):
-        record = {}
-    record.update(status=STATUS_BY_EXIT.get(exit_code, "crashed"), exit_code=exit_code, error=line)
-    if exit_code not in STATUS_BY_EXIT:
-        record["traceback"] = "".join(traceback.format_exception(type(err), err, err.__traceback__))
-    try:
-        write_json_atomic(path, record)
-    except OSError:  # the job dir itself is what failed: the line on stderr is all there is
-        pass
 
 
 # ---- the summary -----------------------------------------------------------------------------------------
@@ -140,11 +119,6 @@ def write_sweep_summary(sweep_dir: str | Path) -> dict[str, Any]:
     return {"rows": rows, "counts": counts, "path": sweep_dir / f"{SUMMARY_NAME}.csv"}
 
 
-def last_sweep_failures() -> int:
-    """Jobs of the last summarised sweep in this process that did not finish ``ok`` (0 if none ran)."""
-    return int(_LAST_SWEEP.get("failed", 0))
-
-
 try:
     from hydra.experimental.callback import Callback
 except ImportError:  # pragma: no cover  (hydra is a dependency; keeps the module importable without it)
@@ -162,7 +136,7 @@ class SweepSummary(Callback):
             print(f"warning: sweep summary not written: {err}", file=sys.stderr)
             return
         failed = sum(n for status, n in result["counts"].items() if status != "ok")
-        _LAST_SWEEP.update(failed=failed, path=str(result["path"]))
+        LAST_SWEEP.update(failed=failed, path=str(result["path"]))  # the CLI turns it into the exit code
         counts = ", ".join(f"{n} {status}" for status, n in sorted(result["counts"].items()))
         print(f"sweep: {len(result['rows'])} jobs ({counts}) -> {result['path']}",
               file=sys.stderr if failed else sys.stdout)

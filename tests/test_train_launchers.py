@@ -11,7 +11,8 @@ from pathlib import Path
 import pytest
 from omegaconf import OmegaConf
 
-from ris_thz.sweep import EXIT_SWEEP_FAILED, job_row, key_metrics, record_failed_job, write_sweep_summary
+from ris_thz.rundir import record_failed_job
+from ris_thz.sweep import EXIT_SWEEP_FAILED, job_row, key_metrics, write_sweep_summary
 
 REPO = Path(__file__).resolve().parent.parent
 SMALL = ["+experiment=iid_literature", "budget=smoke", "network=small", "eval_schemes=[zf_wf]", "num_envs=4"]
