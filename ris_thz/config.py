@@ -386,6 +386,7 @@ def validate_train_config(cfg: DictConfig) -> None:
     c.number("budget.init_random_frames", lo=0, integer=True)
     c.number("budget.eval_seed_offset", lo=0, hi=2**62, integer=True, hi_text="2**62")
     c.number("budget.max_seconds", lo=0, none=True, inf=True, note="0 = no cap")
+    c.number("budget.checkpoint_replay_max_gib", lo=0, inf=True, note="0 = never save the replay buffer")
     c.number("budget.num_threads", lo=0, integer=True)
     c.number("logger.log_interval", lo=1, integer=True)
     # env

@@ -60,6 +60,7 @@ TRAIN_BAD = [
     (["scenario=iid", "scenario.snr_db=inf"], "scenario.snr_db", "must be a finite number, got inf"),
     # budget, logger
     (["budget.max_seconds=-1"], "budget.max_seconds", "null or a number >= 0 (0 = no cap)"),
+    (["budget.checkpoint_replay_max_gib=-1"], "budget.checkpoint_replay_max_gib", "0 = never save the replay buffer"),
     (["budget.init_random_frames=-5"], "budget.init_random_frames", "must be an integer >= 0"),
     (["budget.episodes=0"], "budget.episodes", "must be an integer >= 1"),
     (["budget.checkpoint_interval=0"], "budget.checkpoint_interval", "must be an integer >= 1"),

@@ -187,6 +187,7 @@ class BudgetConfig:
     eval_refine_steps: int = 200  # T at evaluation: policy steps from the initial action per channel
     eval_seed_offset: int = 10_000  # held-out channels use seed + this (never the training stream)
     checkpoint_interval: int = 1000  # env steps between checkpoints (and one at the end)
+    checkpoint_replay_max_gib: float = 1.0  # replay agents: the buffer goes to replay.pt (exact resume) up to this size
     max_seconds: Optional[float] = None  # wall-clock cap on training (then evaluate and finish)
     num_threads: int = 1  # torch intra-op CPU threads (0 = torch's default); small nets are fastest on 1
     # Policy + refinement: k iterations of a classical solver from the policy's single action, reported beside

@@ -377,6 +377,30 @@ class RISEnv(EnvBase):
             self._g = rho * self._g + c * fresh.g
         self._w = rho * self._w + c * fresh.w
 
+    # ---- resume ------------------------------------------------------------------------------------------
+    _RUN_TENSORS = ("_g", "_w", "_noise", "_F", "_t", "_baseline")
+
+    def run_state(self) -> dict:
+        """Everything the next step depends on (the generator, the channels served, the previous action, the
+        step counters, a pool's cursor): with :meth:`load_run_state` a resumed run continues exactly."""
+        state = {"rng": self._rng.get_state(), "H": None if self._H is None else list(self._H),
+                 "theta": None if self._H is None else list(self._theta),
+                 **{name: getattr(self, name, None) for name in self._RUN_TENSORS}}
+        if isinstance(self.source, PoolSource):
+            state["pool_cursor"] = self.source.cursor
+        return state
+
+    def load_run_state(self, state: dict) -> None:
+        """Restore :meth:`run_state` (tensors moved to this env's device)."""
+        self._rng.set_state(state["rng"].cpu())
+        move = (lambda t: t if t is None else t.to(self.device))
+        self._H = None if state["H"] is None else [move(t) for t in state["H"]]
+        self._theta = None if state["theta"] is None else [move(t) for t in state["theta"]]
+        for name in self._RUN_TENSORS:
+            setattr(self, name, move(state.get(name)))
+        if isinstance(self.source, PoolSource) and "pool_cursor" in state:
+            self.source.cursor = move(state["pool_cursor"])
+
     # ---- helpers for tests / apps ------------------------------------------------------------------------
     def channels(self) -> Channels:
         """The channels currently served (complex, [B])."""

@@ -17,6 +17,8 @@ from ..agents.config import DDPGConfig
 from ..agents.ddpg import make_agent
 from ..system import throughput_bps
 from .guard import check_finite, guard_state
+from .resume import (carrier_state, env_state, load_carrier, load_env_state, load_replay, load_rng_state,
+                     replay_state)
 from .registry import AgentSpec, register_agent
 from .state import TrainContext
 
@@ -55,13 +57,18 @@ def train_ddpg(ctx: TrainContext) -> dict:
         return stats
     t_start = time.perf_counter()
     replay = make_replay_buffer(cfg, ctx.device)
-    random_frames = 0 if ctx.resumed else int(budget.init_random_frames)
+    random_frames = int(budget.init_random_frames)
     agent.train(False)  # acting mode before the collector's first policy call (batch norm, B = 1)
-    collector = make_collector(env, agent.policy, steps=remaining, init_random_frames=random_frames,
-                               device=ctx.device)
+    collector = make_collector(env, agent.policy, steps=remaining,
+                               init_random_frames=max(0, random_frames - state.frames), device=ctx.device)
+    if ctx.resume_state is not None:  # continue exactly: the env, the carrier, the replay, the RNG of the stop
+        restore_collection(ctx, collector, replay)
+    carrier = {}  # the carrier at the end of collection (shutdown() drops it; the last checkpoint needs it)
+    ctx.trainer_state = lambda: {"env": env_state(env), "carrier": carrier.get("last") or carrier_state(collector),
+                                 "replay": replay_state(replay, float(budget.checkpoint_replay_max_gib))}
     bar = progress_bar(ctx.progress, total, state.step, ctx.label)
-    last = {"loss_actor": float("nan"), "loss_value": float("nan")}
-    episode_sum, episode_steps = 0.0, 0
+    if not state.last_losses:
+        state.last_losses = {"loss_actor": float("nan"), "loss_value": float("nan")}
     try:
         for data in collector:
             data = data.reshape(-1)
@@ -70,9 +77,7 @@ def train_ddpg(ctx: TrainContext) -> dict:
             state.frames += B
             stats["train_steps"] += 1
             reward = float(nxt.get("reward").mean())
-            state.reward_sum += reward
-            episode_sum += reward
-            episode_steps += 1
+            state.add_reward(reward)
             state.best.update(nxt)
             agent.exploration.step(1)
             if not state.whitened:
@@ -83,7 +88,7 @@ def train_ddpg(ctx: TrainContext) -> dict:
             if state.frames >= random_frames and len(replay) >= int(cfg.agent.batch_size):
                 agent.train(True)
                 for _ in range(int(cfg.agent.updates_per_batch)):
-                    last = agent.update(replay.sample())
+                    state.last_losses = agent.update(replay.sample())
                     stats["train_updates"] += 1
                 agent.train(False)
             episode_end = state.step % T == 0
@@ -92,18 +97,31 @@ def train_ddpg(ctx: TrainContext) -> dict:
                 agent.schedule.after_episode()
             if state.step % int(cfg.logger.log_interval) == 0 or state.step == total:
                 elapsed = time.perf_counter() - t_start
-                ctx.logger.log(metrics_row(ctx, reward, episode_sum / max(episode_steps, 1), last, elapsed, stats,
-                                           sigma=exploration_sigma(agent.exploration)))
+                ctx.logger.log(metrics_row(ctx, reward, state.episode_average_reward, state.last_losses, elapsed,
+                                           stats, sigma=exploration_sigma(agent.exploration)))
             if episode_end:
-                episode_sum, episode_steps = 0.0, 0
-            if end_of_step(ctx, bar, t_start, reward=reward, losses=last):
+                state.end_episode()
+            if end_of_step(ctx, bar, t_start, reward=reward, losses=state.last_losses):
                 break
     finally:
+        carrier["last"] = carrier_state(collector)
         collector.shutdown()
         if bar is not None:
             bar.close()
     stats["seconds"] = time.perf_counter() - t_start
     return stats
+
+
+def restore_collection(ctx: TrainContext, collector, replay) -> None:
+    """A resumed run's env, carrier and replay buffer as checkpointed, then the global RNG (the collector's
+    construction reset the env and may have drawn from it)."""
+    saved = ctx.resume_state.get("trainer") or {}
+    if "env" in saved:
+        load_env_state(ctx.env, saved["env"])
+        load_carrier(collector, saved["carrier"])
+    if saved.get("replay") is not None:
+        load_replay(replay, saved["replay"])
+    load_rng_state(ctx.resume_state, ctx.device)
 
 
 METRIC_FIELDS = [

@@ -13,6 +13,7 @@ Both are compared against ``eval_schemes`` and random search with as many tries 
 from __future__ import annotations
 
 import time
+import warnings
 from pathlib import Path
 from typing import Any
 
@@ -31,6 +32,7 @@ from ..rundir import prepare_run_dir, write_json_atomic
 from .ddpg import METRIC_FIELDS
 from .policy import evaluate_policy
 from .registry import get_agent
+from .resume import REPLAY_NAME, load_rng_state, rng_state
 from .state import RunState, TrainContext
 
 
@@ -44,17 +46,45 @@ def resolve_run(cfg: DictConfig, out_dir: str | Path) -> tuple[DictConfig, Path,
     with open_dict(saved):
         saved.resume = cfg.resume
     run_dir = Path(cfg.resume) if Path(cfg.resume).is_dir() else Path(cfg.resume).parent
+    load_replay_file(run_dir, state)
     return saved, run_dir, state
 
 
-def checkpoint(path: Path, cfg: DictConfig, env, learner, state: RunState) -> None:
-    """The checkpoint schema: config, sizes, learner, learning rates, run state, RNG, observation stats."""
+def checkpoint(path: Path, ctx: TrainContext) -> None:
+    """The checkpoint schema: config, sizes, learner, learning rates, run state, RNG, observation stats and the
+    trainer's own part (:mod:`.resume`: env, collector carrier); the replay buffer goes to ``replay.pt`` beside
+    it, written first and tagged with the step, so a checkpoint never points at a newer buffer."""
+    cfg, env, learner, state = ctx.cfg, ctx.env, ctx.learner, ctx.state
+    trainer = dict(ctx.trainer_state()) if ctx.trainer_state is not None else {}
+    skipped = "replay" in trainer and trainer["replay"] is None  # above budget.checkpoint_replay_max_gib
+    replay = trainer.pop("replay", None)
+    if replay is not None:
+        save_checkpoint(path.parent / REPLAY_NAME, {"step": state.step, "replay": replay})
     save_checkpoint(path, {
         "config": OmegaConf.to_container(cfg, resolve=True),
         "obs_dim": int(env.observation_spec["observation"].shape[-1]), "action_dim": int(env.action_spec.shape[-1]),
-        "agent": learner.state_dict(), "lrs": learner.lrs(), **state.state_dict(),
-        "torch_rng": torch.get_rng_state(), "norm_stats": getattr(env, "norm_stats", None),
+        "agent": learner.state_dict(), "lrs": learner.lrs(), **state.state_dict(), **rng_state(ctx.device),
+        "norm_stats": getattr(env, "norm_stats", None), "trainer": trainer,
+        "replay_step": state.step if replay is not None else None, "replay_skipped": skipped,
     })
+
+
+def load_replay_file(run_dir: Path, state: dict) -> None:
+    """Attach ``replay.pt`` to a resumed run's checkpoint state when it belongs to that checkpoint's step;
+    otherwise warn that the run refills an empty buffer (not an exact continuation)."""
+    step = state.get("replay_step")
+    if state.get("replay_skipped"):
+        warnings.warn("resume: the replay buffer was larger than budget.checkpoint_replay_max_gib and not saved: "
+                      "the resumed run starts with an empty buffer (not an exact continuation)", stacklevel=2)
+    if step is None:
+        return
+    file = run_dir / REPLAY_NAME
+    saved = load_checkpoint(file, key="resume") if file.is_file() else None
+    if saved is None or saved.get("step") != step:
+        warnings.warn(f"resume: {file} is missing or not from step {step}: the resumed run starts with an empty "
+                      "replay buffer (not an exact continuation)", stacklevel=2)
+        return
+    state.setdefault("trainer", {})["replay"] = saved["replay"]
 
 
 def run(cfg: DictConfig, out_dir: str | Path, *, progress: bool = True) -> dict[str, Any]:
@@ -78,15 +108,15 @@ def run(cfg: DictConfig, out_dir: str | Path, *, progress: bool = True) -> dict[
         learner.load_state_dict(resume_state["agent"])
         learner.set_lrs(resume_state["lrs"])
         state.load_state_dict(resume_state)
-        torch.set_rng_state(resume_state["torch_rng"])
+        load_rng_state(resume_state, device)
 
     logger = MetricsLogger(out, METRIC_FIELDS, backend=cfg.logger.backend, project=cfg.logger.project,
                            mode=cfg.logger.mode, run_name=out.name, config=OmegaConf.to_container(cfg, resolve=True),
                            resume_step=state.step if resume_state is not None else None)
     try:
-        ctx = TrainContext(cfg, env, learner, state, logger, save=lambda: checkpoint(out / CHECKPOINT_NAME, cfg, env,
-                                                                                     learner, state),
-                           device=device, label=label, resumed=resume_state is not None, progress=progress)
+        ctx = TrainContext(cfg, env, learner, state, logger, save=lambda: checkpoint(out / CHECKPOINT_NAME, ctx),
+                           device=device, label=label, resumed=resume_state is not None, progress=progress,
+                           resume_state=resume_state)
         stats = spec.train(ctx)
         ctx.save()
         summary = evaluate_run(cfg, out, label, eval_set, eval_seed, state, device)

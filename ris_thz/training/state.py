@@ -25,6 +25,9 @@ class RunState:
     frames: int = 0
     reward_sum: float = 0.0
     whitened: bool = False  # input whitening fitted (on the first collected batch)
+    episode_reward_sum: float = 0.0  # this episode's so far (metrics.csv's episode_average_reward)
+    episode_steps: int = 0
+    last_losses: dict = field(default_factory=dict)  # the latest update's (logged until the next update)
 
     @classmethod
     def start(cls, num_envs: int, device) -> "RunState":
@@ -32,15 +35,33 @@ class RunState:
 
     def state_dict(self) -> dict:
         return {"counters": {"step": self.step, "episode": self.episode, "frames": self.frames,
-                             "reward_sum": self.reward_sum},
+                             "reward_sum": self.reward_sum, "episode_reward_sum": self.episode_reward_sum,
+                             "episode_steps": self.episode_steps,
+                             "last_losses": {k: float(v) for k, v in self.last_losses.items()}},
                 "best": self.best.state_dict()}
 
     def load_state_dict(self, state: dict) -> None:
         c = state["counters"]
         self.step, self.episode, self.frames = int(c["step"]), int(c["episode"]), int(c["frames"])
         self.reward_sum = float(c["reward_sum"])
+        self.episode_reward_sum = float(c.get("episode_reward_sum", 0.0))
+        self.episode_steps = int(c.get("episode_steps", 0))
+        self.last_losses = dict(c.get("last_losses", {}))
         self.best = BestTracker.from_state(state["best"])
         self.whitened = True
+
+    def add_reward(self, reward: float) -> None:
+        """Count one env step's mean reward (run and episode sums)."""
+        self.reward_sum += reward
+        self.episode_reward_sum += reward
+        self.episode_steps += 1
+
+    @property
+    def episode_average_reward(self) -> float:
+        return self.episode_reward_sum / max(self.episode_steps, 1)
+
+    def end_episode(self) -> None:
+        self.episode_reward_sum, self.episode_steps = 0.0, 0
 
     @property
     def average_reward(self) -> float | None:
@@ -62,6 +83,8 @@ class TrainContext:
     resumed: bool = False
     progress: bool = True
     extra: dict = field(default_factory=dict)
+    resume_state: dict | None = None  # the checkpoint a resumed run continues from (the trainer restores its part)
+    trainer_state: Callable[[], dict] | None = None  # set by a trainer: its part of every checkpoint
 
     @property
     def total_steps(self) -> int:

@@ -20,6 +20,7 @@ from ..agents.ddpg import inverse_time_lr
 from ..agents.networks import make_actor
 from .ddpg import end_of_step, metrics_row, progress_bar  # one metrics schema and step epilogue for every agent
 from .registry import AgentSpec, register_agent
+from .resume import env_state, load_env_state
 from .state import TrainContext
 
 LR_MODES = ("cosine", "inverse_time", "none")
@@ -105,7 +106,9 @@ def train_sumrate(ctx: TrainContext) -> dict:
     stats = {"train_steps": 0, "train_updates": 0, "seconds": 0.0}
     t_start = time.perf_counter()
     bar = progress_bar(ctx.progress, total, state.step, ctx.label)
-    episode_sum, episode_steps, losses = 0.0, 0, {}
+    if ctx.resume_state is not None and "env" in (ctx.resume_state.get("trainer") or {}):
+        load_env_state(env, ctx.resume_state["trainer"]["env"])  # the channel stream where it stopped
+    ctx.trainer_state = lambda: {"env": env_state(env)}
     try:
         learner.train(True)
         while state.step < total:
@@ -115,18 +118,17 @@ def train_sumrate(ctx: TrainContext) -> dict:
             stats["train_steps"] += 1
             stats["train_updates"] += 1
             reward = float(rate.mean())
-            state.reward_sum += reward
-            episode_sum += reward
-            episode_steps += 1
+            state.add_reward(reward)
+            state.last_losses = losses
             state.best.keep(rate, F, theta)
             episode_end = state.step % T == 0
             if episode_end:
                 state.episode += 1
             if state.step % int(cfg.logger.log_interval) == 0 or state.step == total:
-                ctx.logger.log(metrics_row(ctx, reward, episode_sum / max(episode_steps, 1), losses,
+                ctx.logger.log(metrics_row(ctx, reward, state.episode_average_reward, losses,
                                            time.perf_counter() - t_start, stats))
             if episode_end:
-                episode_sum, episode_steps = 0.0, 0
+                state.end_episode()
             if end_of_step(ctx, bar, t_start, reward=reward, losses=losses):
                 break
     finally:
