@@ -3,9 +3,10 @@
 #   python -m ris_thz.figures only=[fig_comparison]                       # all panels, in-process
 #   python -m ris_thz.figures -m +experiment=fig_comparison scale=paper hydra/launcher=slurm
 #        -> one job per (panel, curve) (figure.part), then: python -m ris_thz.figures replot=<multirun dir>
-# K=32 > M=8 makes ZF infeasible: the K=32 panels use RZF without RIS (named in the legend) and add WMMSE
-# without RIS, so that AO's WMMSE precoder is not mistaken for a RIS gain; the K=4 panels are the feasible
-# variant with the paper's full-digital ZF.
+# K=32 > M=8 makes ZF infeasible: the K=32 panels use RZF without RIS (named in the legend); every panel adds
+# WMMSE without RIS (the strongest no-RIS precoder), so that AO's WMMSE precoder is not mistaken for a RIS gain
+# and the "+50 %" claim is judged against the paper's ZF and against the best no-RIS curve; the K=4 panels are
+# the feasible variant with the paper's full-digital ZF.
 # DRL curves (method ${figure.drl_method} = policy): ONE held-out policy per (panel, curve), trained on fresh
 # channels at figure.policy.distance (10 m) and evaluated (single deterministic action) on the same seeded
 # channels as the classical curves at EVERY distance; the other distances are out of distribution for it.
@@ -48,6 +49,7 @@ figure:
       overrides: [users=4, scenario=paper]
       curves: &curves_k4
         - {label: "ZF without RIS", method: zf, overrides: [hop=0]}
+        - {label: "WMMSE without RIS (reference)", method: wmmse, overrides: [hop=0]}
         - {label: "AO, single hop", method: ao, overrides: [hop=1]}
         - {label: "DRL, single hop", method: "${figure.drl_method}", overrides: [hop=1]}
         - {label: "DRL, two hops", method: "${figure.drl_method}", overrides: [hop=2]}
@@ -57,6 +59,12 @@ figure:
       curves: *curves_k32
     - label: "K=4 (feasible variant), scenario=paper_aperture"
       overrides: [users=4, scenario=paper_aperture]
+      curves: *curves_k4
+    # issue 11: the geometry where a second hop can win (RISs 1 m behind the BS and the users) with the fitted
+    # receiver-side loss that puts the crossings on the paper's 1-20 m axis (K=4 only: time budget). Without the
+    # loss (scenario=paper_ends) every curve stays above 1 Gbps to 20 m, so that panel is left out here.
+    - label: "K=4 (feasible variant), scenario=paper_calibrated"
+      overrides: [users=4, scenario=paper_calibrated]
       curves: *curves_k4
   scales:
     smoke: [figure.num_channels=4, "figure.distances=[2,10,20]", "figure.drl_distances=[2,20]",
@@ -69,4 +77,4 @@ figure:
 hydra:
   sweeper:
     params:
-      figure.part: range(0,22)
+      figure.part: range(0,30)

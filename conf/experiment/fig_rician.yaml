@@ -47,6 +47,15 @@ figure:
     - label: "scenario=paper_aperture"
       overrides: [scenario=paper_aperture]
       curves: *curves
+    # issue 11: the Rician claim by regime. paper (above) is direct-link dominated; paper_calibrated puts the
+    # curves at the coverage edge (AO reference only: time budget)
+    - label: "scenario=paper_calibrated"
+      overrides: [scenario=paper_calibrated]
+      curves:
+        - {label: "AO, I=1, K_H=K_g=K_w=1 (reference)", method: ao, overrides: [hop=1, rician_k=1]}
+        - {label: "AO, I=1, K_H=K_g=K_w=10 (reference)", method: ao, overrides: [hop=1, rician_k=10]}
+        - {label: "AO, I=2, K_H=K_g=K_w=1 (reference)", method: ao, overrides: [hop=2, rician_k=1]}
+        - {label: "AO, I=2, K_H=K_g=K_w=10 (reference)", method: ao, overrides: [hop=2, rician_k=10]}
   scales:
     smoke: [figure.num_channels=4, "figure.distances=[2,10,20]", "figure.drl_distances=[2,20]",
             "figure.solver_options.ao.max_iters=5", figure.bootstrap=50]
@@ -59,4 +68,4 @@ figure:
 hydra:
   sweeper:
     params:
-      figure.part: range(0,16)
+      figure.part: range(0,20)

@@ -14,15 +14,18 @@ bandwidth_hz: 12.0e9
 noise_psd_dbm_hz: -174.0
 noise_figure_db: 0.0        # the paper gives none
 distance_m: ${distance}
-element_spacing_wl: 2.0
+element_spacing_wl: 2.0     # RIS element spacing (paper: 2 lambda)
+bs_spacing_wavelengths: 0.5 # BS ULA spacing (paper: not stated; lambda/2; 2.0 = the former shared 2 lambda)
 element_model: isotropic
 placement: chain
 ris_offset_m: 2.0
+ends_offset_m: 1.0          # placement=ends only
 ris_facing: bisector
 user_spread_m: 1.0
 user_positions: per_sample
 direct_blockage_db: 0.0
 blockage_probability: 0.0
+extra_loss_db: 0.0          # receiver-side loss on every path (paper_calibrated fits it)
 rician_k_h: ${rician_k}
 rician_k_g: ${rician_k}
 rician_k_w: ${rician_k}

@@ -44,17 +44,20 @@ class ScenarioConfig:
     noise_psd_dbm_hz: float = -174.0
     noise_figure_db: float = 0.0  # not given by the paper
     distance_m: float = 10.0  # d: BS -> user-cluster distance (the figures' "transmission distance")
-    element_spacing_wl: float = 2.0  # in wavelengths, BS ULA and RIS UPA (paper: 2 lambda)
+    element_spacing_wl: float = 2.0  # RIS UPA element spacing in wavelengths (paper: 2 lambda); also the aperture element side
+    bs_spacing_wavelengths: float = 0.5  # BS ULA antenna spacing in wavelengths (paper: not stated; lambda/2, no grating lobes; 2.0 = the former default)
     element_model: str = "isotropic"  # isotropic (paper's per-hop Friis) | aperture | cos_q
     cos_q_exponent: float = 3.0  # cos_q only: pattern cos^q, directivity 2(q+1) (q = 3 -> 8, Tang et al.)
-    placement: str = "chain"  # chain (RISs along BS -> users) | random_disk
+    placement: str = "chain"  # chain (RISs along BS -> users) | random_disk | ends (RIS 1 behind the BS, RIS I behind the users)
     disk_diameter_m: float = 100.0  # random_disk only: RISs uniform in this disk around the BS-user midpoint
     layout_seed: int = 0  # random_disk only: RIS positions are fixed infrastructure, drawn from this seed
-    ris_offset_m: float = 2.0  # chain: lateral offset of the RISs from the BS-user line (alternating sides), m
+    ris_offset_m: float = 2.0  # chain (and the middle RISs of ends, I > 2): lateral offset from the BS-user line (alternating sides), m
+    ends_offset_m: float = 1.0  # ends only: RIS 1 this far behind the BS, RIS I this far behind the user centre, m (> 0)
     ris_facing: str = "bisector"  # bisector (normal halves prev/next directions) | previous (faces prev node)
     user_spread_m: float = 1.0  # users uniform in a disk of this radius around the user centre, m
     user_positions: str = "per_sample"  # per_sample (new drop per realisation) | per_batch (one drop per call)
     direct_blockage_db: float = 0.0  # extra attenuation of every direct BS-user link, dB (>= 0)
+    extra_loss_db: float = 0.0  # receiver-side loss on every path into a user (g_k and w_k), dB (>= 0); = a higher noise figure
     blockage_probability: float = 0.0  # probability that a user's direct link is blocked entirely (w_k = 0)
     rician_k_h: float = 1.0  # K_H (eq. sys_11), linear; .inf = pure LoS
     rician_k_g: float = 1.0  # K_g

@@ -1,8 +1,9 @@
 """Scenario geometry: array element positions, RIS placement, user drops and per-element-pair link geometry.
 
 Coordinates are 3-D in m, float64 (phases of ~1e4 rad at 0.12 THz need the precision): the BS sits at the
-origin, the user cluster centre at (d, 0, 0), everything at height z = 0. The BS ULA lies along y (boresight +x);
-each RIS is a vertical UPA (rows along z, columns along the horizontal tangent of its surface).
+origin, the user cluster centre at (d, 0, 0), everything at height z = 0. The BS ULA lies along y (boresight +x),
+its antennas ``bs_spacing_wavelengths`` apart (lambda/2 by default); each RIS is a vertical UPA (rows along z,
+columns along the horizontal tangent of its surface) with ``element_spacing_wl`` spacing (the paper's 2 lambda).
 """
 
 from __future__ import annotations
@@ -16,7 +17,7 @@ from .constants import wavelength
 from .random import draw_device
 
 Tensor = torch.Tensor
-PLACEMENTS = ("chain", "random_disk")
+PLACEMENTS = ("chain", "random_disk", "ends")
 RIS_FACINGS = ("bisector", "previous")
 WAVEFRONTS = ("spherical", "planar")
 USER_POSITIONS = ("per_sample", "per_batch")
@@ -69,11 +70,13 @@ class Layout:
     ris_shapes: list  # I x (rows, cols)
     user_centre: Tensor  # [3]
     wavelength_m: float
-    spacing_m: float  # element spacing (BS and RIS)
+    spacing_m: float  # RIS element spacing, m
+    bs_spacing_m: float | None = None  # BS antenna spacing, m (None: spacing_m, the former shared spacing)
 
     def bs_elements(self, antennas: int) -> Tensor:
-        """[M, 3] BS antenna positions."""
-        return ula_positions(antennas, self.spacing_m, self.bs_position, self.bs_axis)
+        """[M, 3] BS antenna positions (ULA along ``bs_axis``, ``bs_spacing_m`` apart)."""
+        spacing = self.spacing_m if self.bs_spacing_m is None else self.bs_spacing_m
+        return ula_positions(antennas, spacing, self.bs_position, self.bs_axis)
 
     def ris_elements(self, index: int) -> Tensor:
         """[N_i, 3] element positions of RIS ``index`` (0-based)."""
@@ -103,9 +106,15 @@ def scenario_layout(cfg) -> Layout:
     * ``random_disk``: RIS centres uniform in a disk of diameter ``disk_diameter_m`` around the BS-user midpoint,
       drawn from a generator seeded with ``layout_seed`` (fixed infrastructure: the same for every call), and
       ordered along the BS -> user axis to form the hop chain.
+    * ``ends`` (issue 11; where a second hop can beat one): RIS 1 at x = -o (``ends_offset_m`` behind the BS),
+      RIS I at x = d + o (the same distance behind the user-cluster centre), both on the BS-user axis and
+      broadside to it, facing the link (normals +x and -x, not set by ``ris_facing``). I = 1: only the RIS near
+      the BS. I > 2: the middle RISs evenly spaced in x between RIS 1 and RIS I, alternately offset by
+      ``ris_offset_m`` in y (as ``chain``), facing by ``ris_facing``. Distances: BS-RIS 1 = o, RIS I-user
+      centre = o, RIS 1-RIS I = d + 2 o (I = 2).
 
-    Each RIS faces by ``ris_facing``: ``bisector`` (normal halves the angle between previous and next node) or
-    ``previous`` (normal points at the previous node).
+    Each ``chain`` / ``random_disk`` RIS (and each middle RIS of ``ends``) faces by ``ris_facing``: ``bisector``
+    (normal halves the angle between previous and next node) or ``previous`` (normal points at the previous node).
     """
     lam = wavelength(cfg.frequency_hz)
     num_hops = int(cfg.num_hops)
@@ -121,10 +130,16 @@ def scenario_layout(cfg) -> Layout:
         angle = 2 * math.pi * torch.rand(num_hops, generator=gen, dtype=torch.float64)
         centres = torch.stack([radius * angle.cos(), radius * angle.sin(), 0 * radius], dim=-1) + user_centre / 2
         centres = centres[torch.argsort(centres[:, 0])]
+    elif cfg.placement == "ends":
+        centres = ends_centres(num_hops, float(cfg.distance_m), float(cfg.ends_offset_m), float(cfg.ris_offset_m))
     else:
         raise ValueError(f"placement: unknown {cfg.placement!r}; allowed: {', '.join(PLACEMENTS)}")
     centres = centres.reshape(num_hops, 3)
     normals = _facing(centres, bs, user_centre, cfg.ris_facing) if num_hops else centres.clone()
+    if cfg.placement == "ends" and num_hops:
+        normals[0] = torch.tensor([1.0, 0.0, 0.0], dtype=torch.float64)  # broadside, facing the BS and the link
+        if num_hops >= 2:
+            normals[-1] = torch.tensor([-1.0, 0.0, 0.0], dtype=torch.float64)  # facing the users and the link
     shapes = [ris_shape(cfg.ris_elements, cfg.ris_rows) for _ in range(num_hops)]
     return Layout(
         bs_position=bs,
@@ -135,7 +150,24 @@ def scenario_layout(cfg) -> Layout:
         user_centre=user_centre,
         wavelength_m=lam,
         spacing_m=cfg.element_spacing_wl * lam,
+        bs_spacing_m=cfg.bs_spacing_wavelengths * lam,
     )
+
+
+def ends_centres(num_hops: int, distance_m: float, ends_offset_m: float, ris_offset_m: float) -> Tensor:
+    """RIS centres [I, 3] of ``placement=ends`` (m): RIS 1 at (-o, 0, 0), RIS I at (d + o, 0, 0), the middle
+    RISs at x = -o + (d + 2 o) (j - 1) / (I - 1) for j = 2 .. I - 1 with y = +ris_offset_m, -ris_offset_m, ...
+    (o = ``ends_offset_m``, d = ``distance_m``; see :func:`scenario_layout`)."""
+    if num_hops == 0:
+        return torch.zeros(0, 3, dtype=torch.float64)
+    o, d = ends_offset_m, distance_m
+    if num_hops == 1:
+        return torch.tensor([[-o, 0.0, 0.0]], dtype=torch.float64)
+    j = torch.arange(num_hops, dtype=torch.float64)  # 0 .. I-1
+    x = -o + (d + 2 * o) * j / (num_hops - 1)
+    side = torch.where(j % 2 == 1, 1.0, -1.0).to(torch.float64)  # j = 1 (RIS 2) on +y, as chain's RIS 1
+    y = torch.where((j > 0) & (j < num_hops - 1), side * ris_offset_m, torch.zeros_like(x))
+    return torch.stack([x, y, torch.zeros_like(x)], dim=-1)
 
 
 def draw_user_positions(

@@ -39,6 +39,7 @@ from .random import draw_device
 
 KINDS = ("geometric", "iid")
 SMALL_SCALE_MODELS = ("rician", "multiray")
+Tensor = torch.Tensor
 DTYPES = {"complex64": torch.complex64, "complex128": torch.complex128}
 
 
@@ -66,9 +67,10 @@ def validate_scenario(cfg) -> None:
         return
     _check("direct_link", bool(cfg.direct_link), "true for kind=geometric (block the direct link with "
            "blockage_probability=1 there)", cfg.direct_link)
-    for name in ("tx_power_w", "frequency_hz", "bandwidth_hz", "distance_m", "element_spacing_wl"):
+    for name in ("tx_power_w", "frequency_hz", "bandwidth_hz", "distance_m", "element_spacing_wl",
+                 "bs_spacing_wavelengths", "ends_offset_m"):
         _check(name, getattr(cfg, name) > 0, "> 0", getattr(cfg, name))
-    for name in ("disk_diameter_m", "user_spread_m", "direct_blockage_db", "scatterer_roughness_m",
+    for name in ("disk_diameter_m", "user_spread_m", "direct_blockage_db", "extra_loss_db", "scatterer_roughness_m",
                  "rician_k_h", "rician_k_g", "rician_k_w", "cos_q_exponent", "scatterer_extinction"):
         _check(name, getattr(cfg, name) >= 0, ">= 0", getattr(cfg, name))
     _check("blockage_probability", 0 <= cfg.blockage_probability <= 1, "in [0, 1]", cfg.blockage_probability)
@@ -97,6 +99,23 @@ def scenario_noise_power_w(cfg) -> float:
     if cfg.kind == "iid":
         return 1.0
     return noise_power_w(cfg.bandwidth_hz, cfg.noise_psd_dbm_hz, cfg.noise_figure_db)
+
+
+def receiver_loss(channel: Tensor | None, loss_db: float) -> Tensor | None:
+    r"""Apply ``scenario.extra_loss_db`` L to a link into the users: amplitude :math:`10^{-L/20}` (power :math:`10^{-L/10}`).
+
+    It hits every user's received signal once, through every path (g_k of the last RIS and the direct w_k), so
+    for the rates it is the same as a noise figure higher by L dB. It stands for what the paper's budget leaves
+    out (implementation, polarisation, pointing or body losses); ``scenario=paper_calibrated`` fits L so that the
+    paper's 1 Gbps crossings fall inside its 1-20 m axis (:mod:`ris_thz.experiments.calibrate`).
+
+    Args:
+        channel: complex tensor (any shape) or None (no RIS: g is None).
+        loss_db: L >= 0 in dB.
+    """
+    if channel is None:
+        return None
+    return channel * 10.0 ** (-float(loss_db) / 20.0)
 
 
 def absorption_coefficient(cfg) -> float:
@@ -198,6 +217,8 @@ def _sample_geometric(cfg, batch_size: int, generator, device, dtype) -> Channel
     w = link(nodes[0], users, None, cfg.rician_k_w, (B, K, 1, int(cfg.antennas))).squeeze(-2)
     if cfg.direct_blockage_db > 0:
         w = w * 10.0 ** (-cfg.direct_blockage_db / 20.0)
+    if cfg.extra_loss_db > 0:  # receiver-side loss, once on every path into a user (RIS chain and direct link)
+        g, w = receiver_loss(g, cfg.extra_loss_db), receiver_loss(w, cfg.extra_loss_db)
     if cfg.blockage_probability > 0:
         rand_device = draw_device(generator, device)
         blocked = torch.rand(B, K, 1, generator=generator, device=rand_device) < cfg.blockage_probability

@@ -14,12 +14,13 @@ Everything is computed from the figure dirs' CSV + ``figure.json`` (as the plots
 from __future__ import annotations
 
 import math
+import re
 from collections.abc import Callable
 from pathlib import Path
 
 import torch
 
-from .coverage import NEVER, estimate_ranges, range_gain
+from .coverage import ABOVE, NEVER, coverage_range, estimate_ranges, range_gain
 from .plotting import distance_summary, per_channel_matrix, steps_series
 from .runner import family, label_values, load_figure, setting, slug
 
@@ -361,10 +362,155 @@ def assess_lr(meta: dict, rows: list[dict]) -> list[dict]:
     return out
 
 
+# ---- issue 11: no-RIS baselines, geometries and regimes ------------------------------------------------------
+GEOMETRIES = ("paper", "paper_aperture", "paper_ends", "paper_calibrated")
+# Which regime a scenario puts the distance figures in (the Rician claim flips between them): with the direct
+# link unblocked and the paper's budget every curve is far above 1 Gbps (direct-link dominated); with the direct
+# link attenuated (paper_aperture) or the fitted extra loss (paper_calibrated) the curves cross 1 Gbps in 1-20 m.
+REGIMES = {"paper": "direct-link dominated", "paper_ends": "direct-link dominated",
+           "paper_aperture": "coverage edge", "paper_calibrated": "coverage edge", "paper_blocked": "coverage edge",
+           "paper_multiray": "direct-link dominated"}
+
+
+def panel_scenario(panel: str) -> str | None:
+    """``scenario=<name>`` of a panel label (``"K=4 ..., scenario=paper_ends"`` -> ``paper_ends``), else None."""
+    m = re.search(r"scenario=([A-Za-z0-9_]+)", panel)
+    return m.group(1) if m else None
+
+
+def _range_point(rows, panel: str, curve: str) -> float:
+    """Point estimate of a curve's coverage range for ranking (NEVER -> 0, ABOVE -> d_max)."""
+    dists, x = per_channel_matrix(rows, panel, curve)
+    rng, status = coverage_range(dists, x.mean(dim=0))
+    return 0.0 if int(status) == NEVER else float(rng)
+
+
+def no_ris_curves(curves) -> list[str]:
+    return [c for c in curves if "without RIS" in c]
+
+
+def best_no_ris(rows, panel: str, curves) -> str | None:
+    """The no-RIS curve that reaches farthest at the threshold (ties: the first), e.g. WMMSE without RIS."""
+    cands = no_ris_curves(curves)
+    return max(cands, key=lambda c: _range_point(rows, panel, c)) if cands else None
+
+
+def assess_no_ris_baselines(meta: dict, rows: list[dict]) -> list[dict]:
+    """The "+50 %" claim judged against the paper's ZF and against the strongest no-RIS precoder, for the AO
+    reference and the DRL two-hop curves, and "+14 %" on the AO reference (the DRL forms are in
+    :func:`assess_comparison`)."""
+    out = []
+    for panel, curves in distance_summary(rows).items():
+        zf_base = find_curve(curves, "without RIS")
+        best = best_no_ris(rows, panel, curves)
+        for fam in ("AO", "DRL"):
+            two = find_curve(curves, fam, "two hops")
+            if two is None:
+                continue
+            if fam == "AO":
+                out.append(_gain_claim(meta, rows, panel, two, zf_base, 0.50,
+                                       f"[{panel}] two-hop AO ~ +50 % coverage range vs the paper's ZF without RIS"))
+                out.append(_gain_claim(meta, rows, panel, two, find_curve(curves, "AO", "single hop"), 0.14,
+                                       f"[{panel}] two-hop AO ~ +14 % coverage range vs single-hop AO"))
+            if best is not None and len(no_ris_curves(curves)) > 1:
+                out.append(_gain_claim(meta, rows, panel, two, best, 0.50,
+                                       f"[{panel}] two-hop {fam} ~ +50 % coverage range vs the best no-RIS "
+                                       f"precoder"))
+    return out
+
+
+def _with_regime(claims: list[dict]) -> list[dict]:
+    """Tag each claim with its panel's regime (:data:`REGIMES`): ``[panel] claim (regime: coverage edge)``."""
+    out = []
+    for c in claims:
+        name = panel_scenario(c["claim"].split("] ", 1)[0])
+        regime = REGIMES.get(name or "", "")
+        out.append(dict(c, claim=c["claim"] + (f" (regime: {regime})" if regime else "")))
+    return out
+
+
 ASSESSORS: dict[str, Callable] = {
-    "fig_comparison": assess_comparison, "fig_settings": assess_settings, "fig_power": assess_power,
-    "fig_cdf": assess_cdf, "fig_rician": assess_rician, "fig_lr": assess_lr,
+    "fig_comparison": lambda m, r: assess_comparison(m, r) + assess_no_ris_baselines(m, r),
+    "fig_settings": assess_settings, "fig_power": assess_power,
+    "fig_cdf": assess_cdf, "fig_rician": lambda m, r: _with_regime(assess_rician(m, r)), "fig_lr": assess_lr,
 }
+
+
+# ---- per-geometry verdicts and the headline ------------------------------------------------------------
+HEADLINE_CLAIMS = [
+    ("+50 % range vs the paper's ZF (two-hop DRL)", "two-hop DRL ~ +50 % coverage range vs ZF without RIS"),
+    ("+50 % range vs the paper's ZF (two-hop AO)", "two-hop AO ~ +50 % coverage range vs the paper's ZF"),
+    ("+50 % range vs the best no-RIS (two-hop DRL)", "two-hop DRL ~ +50 % coverage range vs the best no-RIS"),
+    ("+50 % range vs the best no-RIS (two-hop AO)", "two-hop AO ~ +50 % coverage range vs the best no-RIS"),
+    ("+14 % range vs one hop (DRL)", "two-hop DRL ~ +14 % coverage range vs single hop"),
+    ("+14 % range vs one hop (AO)", "two-hop AO ~ +14 % coverage range vs single-hop AO"),
+    ("N_i 64 -> 128: +38 % distance", "N_i 64 -> 128 gives ~ +38 % transmission distance"),
+    ("Rician 1 -> 10 raises throughput", "a larger Rician factor (1 -> 10) gives higher throughput"),
+]
+
+
+def _short_panel(panel: str) -> str:
+    m = re.search(r"K=(\d+)", panel)
+    return f"K={m.group(1)}" if m else panel
+
+
+def geometry_table(claims: list[dict]) -> tuple[list[str], dict]:
+    """Markdown rows (headline claim x geometry) of the verdicts, and {(claim, geometry): [verdicts]}."""
+    cells: dict = {}
+    for c in claims:
+        head, _, rest = c["claim"].partition("] ")
+        panel = head.lstrip("[")
+        geo = panel_scenario(panel)
+        for name, needle in HEADLINE_CLAIMS:
+            if geo in GEOMETRIES and rest.startswith(needle):
+                cells.setdefault((name, geo), []).append(f"{c['verdict']} ({_short_panel(panel)})")
+    lines = ["| claim | " + " | ".join(f"`{g}`" for g in GEOMETRIES) + " |",
+             "|---|" + "---|" * len(GEOMETRIES)]
+    for name, _ in HEADLINE_CLAIMS:
+        row = [("; ".join(cells[(name, g)]) if (name, g) in cells else "—") for g in GEOMETRIES]
+        if any(r != "—" for r in row):
+            lines.append(f"| {name} | " + " | ".join(row) + " |")
+    return lines, cells
+
+
+def headline_paragraph(cells: dict) -> str:
+    """One quotable paragraph: under which geometry (assumptions) each headline claim holds in this run."""
+    def where(name: str) -> str:
+        geos = [g for g in GEOMETRIES if any(v.startswith(HOLDS) for v in cells.get((name, g), []))]
+        tested = [g for g in GEOMETRIES if (name, g) in cells]
+        if not tested:
+            return "not run"
+        return ("holds under " + ", ".join(f"`{g}`" for g in geos)) if geos else (
+            "holds under none of " + ", ".join(f"`{g}`" for g in tested))
+
+    parts = [f"{name}: {where(name)}" for name, _ in HEADLINE_CLAIMS if any(k[0] == name for k in cells)]
+    return ("**Headline (quotable).** With the paper's stated budget and an unblocked direct link (`paper`, "
+            "`paper_ends`) every curve stays above 1 Gbps far beyond 20 m, so its 1-20 m coverage claims are not "
+            "testable there; they become measurable only with a blocked/attenuated direct link (`paper_aperture`) "
+            "or with the extra loss the 1-20 m axis implies (`paper_calibrated`, fitted below). A second hop beats "
+            "one hop only when the RISs sit next to the BS and the users (`placement=ends`), never in the midpoint "
+            "`chain`; and at the coverage edge the no-RIS baseline depends on the precoder (WMMSE reaches farther "
+            "than the paper's ZF), so \"+50 %\" must name its baseline. In this run: " + "; ".join(parts) + ".")
+
+
+def calibration_lines() -> list[str]:
+    """REPORT section: the fitted ``extra_loss_db`` of ``paper_calibrated`` with its crossings and residuals,
+    and issue 11's single-user LoS link-budget table, both recomputed with the project's functions (~30 s)."""
+    from . import calibrate
+
+    check = calibrate.calibration_check()
+    lines = ["## Calibration: `scenario=paper_calibrated` and the single-user link budget", "",
+             f"`extra_loss_db` = **{check['extra_loss_db']:.2f} dB** (receiver-side, on every path into a user; "
+             f"= a noise figure that much higher), fitted once by `python -m ris_thz.experiments.calibrate --write`: "
+             f"least squares in log10 distance of the single-user pure-LoS 1 Gbps crossings of `paper_ends` "
+             f"(N_i = 128, M = 8, 10 W; MRT + aligned RIS chain) to the paper-implied targets (two hops at "
+             f"{check['anchor_m']:g} m, the axis end; no RIS at /1.5, one hop at /1.14), every crossing <= 20 m "
+             f"(the constraint binds). Crossings and residuals at the stored value:", ""]
+    lines += calibrate.residual_lines(check)
+    lines += ["", "Link budget (single user, pure LoS, N_i = 128 unless noted, M = 8, 10 W, BS spacing "
+              "lambda/2; 1 Gbps = SNR -12.26 dB; bisection on the distance):", ""]
+    lines += calibrate.table_lines(calibrate.link_budget_rows(check["extra_loss_db"]))
+    return lines + [""]
 
 
 # ---- the document --------------------------------------------------------------------------------------
@@ -469,7 +615,26 @@ def write_report(root: Path, fig_dirs: list[Path], scale: str) -> Path:
         sections.append(text)
         claims += c
     head = PREAMBLE.format(scale=scale, dir=root)
+    geo_lines, cells = geometry_table(claims)
+    top = ""
+    if cells:
+        top = (headline_paragraph(cells) + "\n\n## Verdicts per geometry (headline claims)\n\n"
+               + "\n".join(geo_lines) + "\n\n")
+        head = head.replace("## Physics in plain words (read first)", top + "## Physics in plain words (read first)")
     table = "".join(f"| {c['figure']} | {c['claim']} | {c['ours']} | **{c['verdict']}** |\n" for c in claims)
+    calib = "\n".join(calibration_lines()) + "\n" if uses_new_geometries(fig_dirs) else ""
     path = Path(root) / "REPORT.md"
-    write_text_atomic(path, head + table + "\n" + "\n".join(sections))
+    write_text_atomic(path, head + table + "\n" + calib + "\n".join(sections))
     return path
+
+
+def uses_new_geometries(fig_dirs) -> bool:
+    """Whether any panel of these figures runs ``paper_ends`` or ``paper_calibrated`` (then REPORT.md carries the
+    calibration section)."""
+    import json
+
+    for d in fig_dirs:
+        meta = json.loads((Path(d) / "figure.json").read_text())
+        if any(p["scenario"]["name"] in ("paper_ends", "paper_calibrated") for p in meta.get("panels", [])):
+            return True
+    return False
