@@ -98,6 +98,14 @@ EVALUATE_BAD = [
     (["schemes=[ao]", "+solver_options.ao.foo=1"], "solver_options.ao", "unknown option(s) ['foo']"),
     (["users=2.5"], "users", "expected an integer, got '2.5'"),
     (["hop=-1"], "hop", "must be an integer >= 0"),
+    (["distance=1e9"], "distance", "the received SNR is -inf dB (< -70 dB"),
+    (["distance=1e4"], "distance", "m the received SNR is -9"),
+    (["scenario=iid", "scenario.blockage_probability=1.0"], "scenario.blockage_probability",
+     "has no effect for kind=iid"),
+    (["scenario=iid", "scenario.direct_blockage_db=10"], "scenario.direct_blockage_db", "has no effect for kind=iid"),
+    (["scenario.snr_db=10"], "scenario.snr_db", "has no effect for kind=geometric"),
+    (["scenario.frequency_hz=5e12", "scenario.absorption.allow_extrapolation=true"], "distance",
+     "leave no usable signal"),
 ]
 TRAIN_BASE = ["budget=smoke", "budget.num_threads=1"]
 EVALUATE_BASE = ["num_channels=2", "schemes=[zf_wf]"]

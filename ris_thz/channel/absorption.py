@@ -151,7 +151,7 @@ def molecular_absorption(
     if not allow_extrapolation and bool(((f < low) | (f > high)).any()):
         raise ValueError(
             f"frequency_hz: model {model!r} is valid for {low / 1e9:g}-{high / 1e9:g} GHz, got "
-            f"{float(f.min()) / 1e9:g}-{float(f.max()) / 1e9:g} GHz (pass allow_extrapolation=True to override)"
+            f"{float(f.min()) / 1e9:g}-{float(f.max()) / 1e9:g} GHz (allow_extrapolation=True; in a config scenario.absorption.allow_extrapolation=true)"
         )
     f64 = f.double()  # f^9.42 overflows float32: evaluate in float64, return the input's dtype
     if model == "none":

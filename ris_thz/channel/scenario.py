@@ -53,6 +53,30 @@ def _check(name: str, ok: bool, requirement: str, value) -> None:
         raise ValueError(f"{name}: must be {requirement}, got {value!r}")
 
 
+IID_FIELDS = {"name", "kind", "num_hops", "users", "antennas", "ris_elements", "snr_db", "direct_link", "dtype",
+              "bandwidth_hz"}  # what kind=iid reads (bandwidth_hz: throughput = bandwidth x sum rate)
+GEOMETRIC_ONLY_SKIPPED = {"snr_db"}  # what kind=geometric never reads
+
+
+def _check_unused_fields(cfg) -> None:
+    """Every scenario key acts or is refused: a field the scenario's kind never reads must keep its default."""
+    import dataclasses
+
+    from .config import ScenarioConfig
+
+    if cfg.kind == "iid":
+        unused = [f for f in dataclasses.fields(ScenarioConfig) if f.name not in IID_FIELDS]
+        hint = "it acts in geometric scenarios only (scenario=paper, ...); iid channels are CN(0, 1) with snr_db"
+    else:
+        unused = [f for f in dataclasses.fields(ScenarioConfig) if f.name in GEOMETRIC_ONLY_SKIPPED]
+        hint = "it acts with scenario=iid only; geometric scenarios set the SNR through tx_power_w and the link budget"
+    for field in unused:
+        default = field.default if field.default is not dataclasses.MISSING else field.default_factory()
+        if getattr(cfg, field.name) != default:
+            raise ValueError(f"{field.name}: has no effect for kind={cfg.kind} ({hint}); drop the override, got "
+                             f"{getattr(cfg, field.name)!r}")
+
+
 def validate_scenario(cfg) -> None:
     """Raise ValueError naming the first invalid field of a ScenarioConfig (or a DictConfig / dict of one)."""
     cfg = as_scenario_config(cfg)
@@ -63,6 +87,7 @@ def validate_scenario(cfg) -> None:
     for name in ("users", "antennas", "ris_elements"):
         _check(name, int(getattr(cfg, name)) >= 1, "an integer >= 1", getattr(cfg, name))
     ris_shape(cfg.ris_elements, cfg.ris_rows)  # rows x cols must tile N_i
+    _check_unused_fields(cfg)
     if cfg.kind == "iid":
         return
     _check("direct_link", bool(cfg.direct_link), "true for kind=geometric (block the direct link with "

@@ -69,7 +69,13 @@ def run_schemes(
                 raise
             skipped[scheme] = str(err)
             continue
-        rows += scheme_rows(scheme, torch.cat(rates), bandwidth_hz=bandwidth_hz, solve_time_ms=1e3 * elapsed / B,
+        rate = torch.cat(rates)
+        bad = int((~torch.isfinite(rate)).sum())
+        if bad:  # a solver's numerical breakdown is never averaged into a table
+            where = f" at {distance_m:g} m" if distance_m is not None else ""
+            raise ValueError(f"{scheme}: non-finite sum rate on {bad} of {B} channels{where} (a numerical breakdown "
+                             "of the solver; the channels are finite)")
+        rows += scheme_rows(scheme, rate, bandwidth_hz=bandwidth_hz, solve_time_ms=1e3 * elapsed / B,
                             distance_m=distance_m)
     return rows
 
