@@ -550,8 +550,20 @@ def check_replay_memory(cfg: DictConfig) -> None:
     item = 8 if cfg.env.dtype == "float64" else 4
     capacity = int(cfg.agent.buffer_size)
     stored = min(capacity, int(cfg.budget.episodes) * int(cfg.budget.episode_steps) * int(cfg.num_envs))
-    row = (2 * obs + action + 3) * item
-    largest = capacity * obs * item  # one storage tensor ("observation"), allocated at the first write
+    env = cfg.env
+    if (bool(cfg.agent.get("replay_channel_table", False)) and env.observation == "full"
+            and env.channel_process == "static" and env.normalization != "vecnorm"):
+        # ris_thz.training.replay.ChannelTableReplay: prev-action heads per transition, channels once per episode
+        sc = cfg.scenario
+        M, K, I, N = int(sc.antennas), int(sc.users), int(sc.num_hops), int(sc.ris_elements)
+        head = 2 * M * K + 2 * N * I if env.observe_prev_action else 0
+        rows = -(-capacity // int(cfg.budget.episode_steps)) + 2 * int(cfg.num_envs)
+        table = rows * (obs - head) * item
+        row = (2 * head + action + 4) * item
+        largest = capacity * max(head, action, 1) * item + table
+    else:
+        row = (2 * obs + action + 3) * item
+        largest = capacity * obs * item  # one storage tensor ("observation"), allocated at the first write
     gpu = str(cfg.device).startswith("cuda")
     needed = capacity * row if gpu else max(largest, stored * row)  # CUDA allocates it all at once
     sc = cfg.scenario

@@ -41,7 +41,7 @@ def _results(path: Path) -> dict:
     def strip(x):
         if isinstance(x, dict):
             return {k: strip(v) for k, v in x.items()
-                    if not any(t in k for t in ("time", "_ms", "ms_", "per_s", "seconds"))}
+                    if not any(t in k for t in ("time", "_ms", "ms_", "per_s", "seconds", "peak_"))}
         return [strip(v) for v in x] if isinstance(x, list) else x
     return strip(json.loads((path / "summary.json").read_text()))
 

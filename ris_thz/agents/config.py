@@ -127,6 +127,7 @@ class DDPGConfig(AgentBase):
     lr_decay_mode: str = "per_episode"  # per_episode | per_step | weight_decay | inverse_time | none
     min_lr: float = 1e-5  # floor for the decayed learning rates
     buffer_size: int = 100_000  # D (transitions)
+    replay_channel_table: bool = True  # store the static channel features once per env and episode (same numbers, ~1/30 the memory)
     batch_size: int = 16  # W
     target_update_interval: int = 1  # U (updates between soft target updates)
     updates_per_batch: int = 1  # gradient updates per collected env step (all num_envs frames)
@@ -139,6 +140,7 @@ class DDPGConfig(AgentBase):
     eval_noise_sigma: float = 0.0  # Gaussian noise on the actor's reals during evaluation refinement (0 = deterministic)
     feasible_actions: bool = False  # actor output projected onto the feasible set; replay stores projected actions
     actor_gradient: str = "critic"  # critic (DPG through Q) | exact (gradient of the known sum rate, current channels)
+    adam: str = "foreach"  # foreach (bit-identical to torch's CPU default single, faster) | single | fused (fastest, not bit-identical)
 
 
 AgentConfig = DDPGConfig  # the default agent

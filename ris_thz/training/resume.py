@@ -45,7 +45,9 @@ def load_carrier(collector, state: dict) -> None:
 
 
 def replay_bytes(replay) -> int:
-    """Bytes of the replay buffer's stored transitions."""
+    """Bytes of the replay buffer's stored transitions (and channel table)."""
+    if hasattr(replay, "nbytes"):
+        return replay.nbytes()
     n = len(replay)
     if not n:
         return 0
@@ -54,26 +56,34 @@ def replay_bytes(replay) -> int:
 
 
 def replay_state(replay, max_gib: float) -> dict | None:
-    """The replay buffer's content in storage order and its writer position; None above ``max_gib`` (then a
-    resumed run refills an empty buffer). A full buffer is saved from its storage without a copy."""
-    n = len(replay)
+    """The replay buffer's content in storage order and its writer position (a
+    :class:`~ris_thz.training.replay.ChannelTableReplay` adds its channel table); None above ``max_gib`` (then
+    a resumed run refills an empty buffer). A full buffer is saved from its storage without a copy."""
     if max_gib <= 0 or replay_bytes(replay) > max_gib * 2**30:
         return None
+    buffer = getattr(replay, "buffer", replay)
+    n = len(buffer)
     data = {}
     if n:
-        stored = replay._storage._storage.exclude("index")
+        stored = buffer._storage._storage.exclude("index")
         data = (stored if n == len(stored) else stored[:n].clone()).to_dict()
-    return {"len": n, "data": data, "cursor": int(replay._writer._cursor),
-            "write_count": int(replay._writer._write_count)}
+    state = {"len": n, "data": data, "cursor": int(buffer._writer._cursor),
+             "write_count": int(buffer._writer._write_count)}
+    if hasattr(replay, "extra_state"):
+        state["extra"] = replay.extra_state()
+    return state
 
 
 def load_replay(replay, state: dict) -> None:
     """Refill an empty ``replay`` with :func:`replay_state`'s content: item i lands at storage index i."""
+    buffer = getattr(replay, "buffer", replay)
     n = int(state["len"])
     if n:
-        replay.extend(TensorDict.from_dict(state["data"], batch_size=[n]))
-    replay._writer._cursor = int(state["cursor"])
-    replay._writer._write_count = int(state["write_count"])
+        buffer.extend(TensorDict.from_dict(state["data"], batch_size=[n]))
+    buffer._writer._cursor = int(state["cursor"])
+    buffer._writer._write_count = int(state["write_count"])
+    if "extra" in state:
+        replay.load_extra_state(state["extra"])
 
 
 def rng_state(device: torch.device) -> dict:

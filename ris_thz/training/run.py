@@ -174,4 +174,20 @@ def train_summary(stats: dict, state: RunState, learner, num_envs: int) -> dict:
         "seconds_this_session": seconds, "env_steps_per_s": per_s(stats.get("train_steps", 0)),
         "frames_per_s": per_s(stats.get("train_steps", 0) * num_envs),
         "updates_per_s": per_s(stats.get("train_updates", 0)), "average_reward": state.average_reward,
+        **peak_memory(),
     }
+
+
+def peak_memory() -> dict:
+    """Peak resident memory of this process so far (GiB; Linux ru_maxrss is in KiB) and, on a GPU, the peak
+    allocated CUDA memory."""
+    out = {}
+    try:
+        import resource
+
+        out["peak_rss_gib"] = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 2**20
+    except (ImportError, OSError):
+        pass
+    if torch.cuda.is_available() and torch.cuda.is_initialized():
+        out["peak_cuda_gib"] = torch.cuda.max_memory_allocated() / 2**30
+    return out
