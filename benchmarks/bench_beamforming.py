@@ -12,13 +12,25 @@ Scenarios:
 Columns: mean sum rate (bit/s/Hz) +- 95 % CI (1.96 standard errors), ms per channel (batched wall time /
 B; noisy on a shared machine), CPU ms per channel (process CPU time / B, all threads: less sensitive to
 other jobs), iterations of the solver's main loop.
+
+``--speed`` (issue 15): ``ao`` and ``rcg`` before / after on the same seeded channels in the same run, one
+torch thread, B = 64: iid, ``scenario=paper_aperture`` I = 1 and I = 2 (and ``--k32``: K = 32, I = 2, what
+``python -m ris_thz.train hop=2 users=32`` evaluates; the reference AO there runs on ``--k32-reference``
+channels only, it takes minutes). "before" is the solver of commit ``REFERENCE_COMMIT`` loaded from git
+(ao.py, rcg.py, phases.py, base.py of that commit; the other modules are today's), so the ratio stays
+reproducible after later commits. ms per channel: median of ``--repeats`` runs (the reference: one run).
 """
 
 from __future__ import annotations
 
 import argparse
+import importlib.util
 import math
+import statistics
+import subprocess
+import sys
 import time
+from pathlib import Path
 
 import torch
 
@@ -81,17 +93,152 @@ def paper_rows(channels: int = 32) -> list[dict]:
     return rows
 
 
+REFERENCE_COMMIT = "0e3eb6d"  # the last commit before the fast AO (issue 15)
+_REPO = Path(__file__).resolve().parent.parent
+
+
+def reference_solvers(commit: str = REFERENCE_COMMIT) -> dict:
+    """{"ao", "rcg"} -> solver function of ``commit`` (its phases / base / ao / rcg modules loaded from git,
+    relative imports of those four rewired to each other), or {} when git or the commit is not available."""
+    mods: dict = {}
+    for name in ("phases", "base", "ao", "rcg"):
+        try:
+            src = subprocess.run(["git", "-C", str(_REPO), "show", f"{commit}:ris_thz/beamforming/{name}.py"],
+                                 capture_output=True, text=True, check=True).stdout
+        except (OSError, subprocess.CalledProcessError):
+            return {}
+        for dep in mods:
+            src = src.replace(f"from .{dep} import", f"from ris_thz.beamforming._ref_{dep} import")
+        modname = f"ris_thz.beamforming._ref_{name}"
+        mod = importlib.util.module_from_spec(importlib.util.spec_from_loader(modname, loader=None))
+        mod.__package__ = "ris_thz.beamforming"
+        sys.modules[modname] = mod
+        exec(compile(src, f"{commit}:ris_thz/beamforming/{name}.py", "exec"), mod.__dict__)
+        mods[name] = mod
+    return {"ao": mods["ao"].alternating_optimisation, "rcg": mods["rcg"].riemannian_ascent}
+
+
+def _run_solver(fn, channels, power: float, seed: int = 0) -> tuple:
+    """(sum rate [B] on the original channels, wall s, CPU s) of a registry-style solver fn(problem), timed like
+    solve()."""
+    from ris_thz.beamforming.base import normalise
+    from ris_thz.system import cascaded_channel, normalize_power, project_unit_modulus, sum_rate
+
+    start, cpu = time.perf_counter(), time.process_time()
+    problem, sqrt_p = normalise(channels, power, None, make_generator(seed, channels.device))
+    out = fn(problem)
+    elapsed, cpu = time.perf_counter() - start, time.process_time() - cpu
+    F = normalize_power(out["F"], sqrt_p.square())
+    h = cascaded_channel(channels.H, channels.g, channels.w, [project_unit_modulus(t) for t in out["phases"]])
+    return sum_rate(h, F, channels.noise_tensor()), elapsed, cpu
+
+
+def speed_settings(channels: int = 64, k32: bool = False) -> list[tuple]:
+    """(label, Channels, P_t) of the --speed table: iid, paper_aperture I = 1, I = 2 (+ K = 32, I = 2)."""
+    from hydra import compose, initialize_config_dir
+
+    from ris_thz.channel import as_scenario_config, sample_channels, tx_power_w
+    from ris_thz.config import CONF_DIR
+
+    out = [("iid M=N=K=4", sample_iid_channels(channels, antennas=4, users=4, ris_elements=[4],
+                                                generator=make_generator(2024)), 1000.0)]
+    sizes = [(1, 4), (2, 4)] + ([(2, 32)] if k32 else [])
+    for hops, users in sizes:
+        with initialize_config_dir(config_dir=CONF_DIR, version_base=None):
+            cfg = compose("train", overrides=["scenario=paper_aperture", f"hop={hops}", f"users={users}",
+                                              "antennas=8", "ris_elements=64", "distance=10"])
+        sc = as_scenario_config(cfg.scenario)
+        ch = sample_channels(sc, channels, generator=make_generator(7 + hops))
+        out.append((f"paper_aperture I={hops} K={users}", ch, tx_power_w(sc)))
+    return out
+
+
+def speed_rows(channels: int = 64, repeats: int = 3, k32: bool = False, k32_reference: int = 4) -> list[dict]:
+    """ao / rcg today vs ``REFERENCE_COMMIT`` (module doc), one torch thread."""
+    from ris_thz.beamforming.ao import alternating_optimisation
+    from ris_thz.beamforming.rcg import riemannian_ascent
+    from ris_thz.channel import Channels
+
+    threads = torch.get_num_threads()
+    torch.set_num_threads(1)
+    ref = reference_solvers()
+    if not ref:
+        print(f"--speed: git or commit {REFERENCE_COMMIT} not available, no reference columns")
+    rows = []
+    try:
+        for label, ch, power in speed_settings(channels, k32):
+            ref_ch = ch
+            if ch.num_users > 8:  # the reference AO at K = 32 takes minutes: a few channels only
+                ref_ch = Channels(H=[h[:k32_reference] for h in ch.H], g=ch.g[:k32_reference],
+                                  w=ch.w[:k32_reference], noise_power=ch.noise_power)
+            floor = solve("zf_wf" if ch.num_users <= ch.num_antennas else "rzf", ch, power=power, phase_init="ones")
+            for name, new in (("ao", alternating_optimisation), ("rcg", riemannian_ascent)):
+                times, cpus, rate = [], [], None
+                for _ in range(repeats):
+                    rate, t, c = _run_solver(new, ch, power)
+                    times.append(t)
+                    cpus.append(c)
+                row = {"setting": label, "solver": name, "B": ch.batch_size, "mean": rate.double().mean().item(),
+                       "ms": 1e3 * statistics.median(times) / ch.batch_size,
+                       "cpu_ms": 1e3 * statistics.median(cpus) / ch.batch_size,
+                       "theta1": floor.sum_rate.double().mean().item(),
+                       "below_theta1": int((rate < floor.sum_rate * (1 - 1e-6)).sum())}
+                if name in ref:
+                    old, t, c = _run_solver(ref[name], ref_ch, power)
+                    same = rate[: ref_ch.batch_size].double().mean().item()
+                    row.update(ref_B=ref_ch.batch_size, ref_mean=old.double().mean().item(),
+                               ref_ms=1e3 * t / ref_ch.batch_size, ref_cpu_ms=1e3 * c / ref_ch.batch_size,
+                               quality=same / old.double().mean().item())
+                    row["speedup"] = row["ref_ms"] / row["ms"]
+                rows.append(row)
+                _print_speed([row], header=len(rows) == 1)
+    finally:
+        torch.set_num_threads(threads)
+    return rows
+
+
+def _print_speed(rows: list[dict], header: bool = True) -> None:
+    if header:
+        print("ms/ch: wall (CPU) ms per channel; after/before: mean sum rate ratio on the same channels; "
+              "<theta=1: channels below the closed form at theta = 1")
+        print(f"{'setting':<26} {'solver':<5} {'B':>3} {'before':>9} {'ms/ch':>15} {'after':>9} {'ms/ch':>15} "
+              f"{'speed-up':>8} {'after/before':>12} {'theta=1':>8} {'<theta=1':>8}")
+    for r in rows:
+        ms = f"{r['ms']:.1f} ({r['cpu_ms']:.1f})"
+        before = f"{'-':>9} {'-':>15}"
+        if "ref_mean" in r:
+            ref_ms = f"{r['ref_ms']:.1f} ({r['ref_cpu_ms']:.1f})"
+            before = f"{r['ref_mean']:>9.4f} {ref_ms:>15}"
+        ratio = (f"{r['speedup']:>7.1f}x {r['quality']:>12.4f}" if "ref_mean" in r else f"{'-':>8} {'-':>12}")
+        note = f" (before on {r['ref_B']} ch)" if "ref_B" in r and r["ref_B"] != r["B"] else ""
+        print(f"{r['setting']:<26} {r['solver']:<5} {r['B']:>3} {before} {r['mean']:>9.4f} {ms:>15} {ratio} "
+              f"{r['theta1']:>8.4f} {r['below_theta1']:>8d}{note}", flush=True)
+
+
 def main(argv=None) -> list[dict]:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--channels", type=int, default=256)
     parser.add_argument("--paper-channels", type=int, default=16)
     parser.add_argument("--no-paper", action="store_true")
+    parser.add_argument("--speed", action="store_true", help="only the ao / rcg before-after table (issue 15)")
+    parser.add_argument("--no-speed", action="store_true", help="leave the before-after table out (~3 min)")
+    parser.add_argument("--speed-channels", type=int, default=64)
+    parser.add_argument("--repeats", type=int, default=3)
+    parser.add_argument("--k32", action="store_true", help="--speed: also K = 32, I = 2")
+    parser.add_argument("--k32-reference", type=int, default=4, help="channels for the reference AO at K = 32")
     args = parser.parse_args(argv)
     start = time.perf_counter()
+    if args.speed:
+        rows = speed_rows(args.speed_channels, args.repeats, args.k32, args.k32_reference)
+        print(f"total {time.perf_counter() - start:.0f} s, torch {torch.__version__}, 1 thread")
+        return rows
     rows = iid_rows(args.channels)
     if not args.no_paper:
         rows += paper_rows(args.paper_channels)
     _print(rows)
+    if not args.no_speed:
+        print()
+        speed_rows(args.speed_channels, args.repeats, args.k32, args.k32_reference)
     print(f"total {time.perf_counter() - start:.0f} s, torch {torch.__version__}, threads {torch.get_num_threads()}")
     return rows
 

@@ -129,34 +129,77 @@ def initial_phases(problem: Problem, phases=None, phase_init: str = "ones", batc
     raise ValueError(f"phase_init: expected 'ones' or 'random', got {phase_init!r}")
 
 
-def multistart_phases(problem: Problem, phases, phase_init: str, restarts: int, screen: int = 1) -> list[Tensor]:
+def pooled_h_eff(problem: Problem, pool: Sequence[Tensor]) -> Tensor:
+    """Composite channels [B, D, K, M] of D candidate phase sets per channel (``pool``: I tensors [B, D, N_i]).
+
+    The cheaper of the two orders of :func:`ris_thz.system.cascaded_channel` with the D candidates stacked into
+    one matrix product per hop (their user rows for x <- (x * theta_i) H_i when K <= M, their BS columns for
+    R <- theta_i * (H_i R) otherwise), so the channels are never copied per candidate."""
+    B, D = pool[0].shape[:2]
+    K, M = problem.num_users, problem.num_antennas
+    if K <= M:
+        x = problem.g.unsqueeze(1)  # [B, 1, K, N_I]
+        for H_i, theta_i in zip(reversed(problem.H), reversed(pool)):
+            x = ((x * theta_i.unsqueeze(-2)).reshape(B, D * K, -1) @ H_i).view(B, D, K, -1)
+        return x + problem.w.unsqueeze(1)
+    R = pool[0].unsqueeze(-1) * problem.H[0].unsqueeze(1)  # [B, D, N_1, M]
+    for H_i, theta_i in zip(problem.H[1:], pool[1:]):
+        cols = R.transpose(1, 2).reshape(B, R.shape[2], D * M)  # [B, N_{i-1}, D * M]
+        R = (H_i @ cols).view(B, -1, D, M).transpose(1, 2) * theta_i.unsqueeze(-1)
+    x = problem.g @ R.transpose(1, 2).reshape(B, R.shape[2], D * M)  # [B, K, D * M]
+    return x.view(B, K, D, M).transpose(1, 2) + problem.w.unsqueeze(1)
+
+
+def multistart_phases(problem: Problem, phases, phase_init: str, restarts: int, screen: int = 1, *,
+                      align_rounds: int = 0, scorer: str = "rzf") -> list[Tensor]:
     """Initial phases for ``restarts`` starts, stacked as [restarts * B, N_i] (index r * B + b).
 
-    Start 0 is the caller's ``phases`` / ``phase_init``. The other starts are random; with ``screen`` > 1,
-    ``screen * (restarts - 1)`` random draws are scored by the sum rate with a closed-form precoder (ZF
-    water-filling if K <= M, else RZF) and the best ``restarts - 1`` of every channel are kept (screened
-    multi-start).
+    Start 0 is the caller's ``phases`` / ``phase_init``. The other ``restarts - 1`` are the best of a pool per
+    channel: ``screen * (restarts - 1)`` random draws and, where ``screen`` > 1 or ``align_rounds`` > 0,
+    theta = 1 and (``align_rounds`` > 0) the K single-user alignment chains of :func:`~.alignment.user_alignment`
+    (that many rounds each). A pool larger than ``restarts - 1`` is scored by the sum rate with the precoder
+    ``scorer`` (screened multi-start): ``rzf`` (default; near MRT at low SNR and ZF at high SNR, so it ranks
+    starts that serve few users fairly, which ZF water-filling does not), ``closed_form`` (ZF water-filling if
+    K <= M, else RZF) or ``wmmse<T>`` (T unrolled WMMSE steps, ~7x the cost of RZF).
+    ``screen`` = 1 without alignment: plain random restarts.
     """
-    from .linear import closed_form_precoder  # local import: linear does not depend on base
+    from .alignment import user_alignment  # local imports: linear / wmmse / alignment do not depend on base
+    from .linear import closed_form_precoder, rzf
+    from .wmmse import unrolled_iterations, unrolled_wmmse
 
     if restarts < 1:
         raise ValueError(f"restarts: must be >= 1, got {restarts}")
     if screen < 1:
         raise ValueError(f"screen: must be >= 1, got {screen}")
+    if align_rounds < 0:
+        raise ValueError(f"align_rounds: must be >= 0, got {align_rounds}")
     B = problem.batch_size
     first = initial_phases(problem, phases, phase_init)
-    if restarts == 1:
-        return first
-    draws = (restarts - 1) * screen
-    extra = initial_phases(problem, None, "random", batch=B * draws)
-    if screen > 1:
-        big = problem.repeat(draws)
-        h = big.h_eff(extra)
-        F = closed_form_precoder(h, 1.0, 1.0)
+    if restarts == 1 or problem.num_hops == 0:
+        return [t.repeat(restarts, 1) for t in first] if restarts > 1 else first
+    want = restarts - 1
+    pool = [initial_phases(problem, None, "random", batch=B * want * screen)]  # index j * B + b
+    if screen > 1 or align_rounds > 0:
+        pool.append(ones_phases(B, problem.ris_elements, problem.w.dtype, problem.w.device))
+    if align_rounds > 0:
+        chains, _ = user_alignment(problem.H, problem.g, problem.w, align_rounds)  # I x [B, K, N_i]
+        pool.append([c.transpose(0, 1).reshape(-1, c.shape[-1]) for c in chains])  # index k * B + b
+    extra = [torch.cat(parts) for parts in zip(*pool)]
+    draws = extra[0].shape[0] // B
+    if draws > want:
+        h = pooled_h_eff(problem, [t.view(draws, B, -1).transpose(0, 1) for t in extra])  # [B, draws, K, M]
+        h = h.transpose(0, 1).reshape(draws * B, *problem.w.shape[1:])
+        steps = unrolled_iterations(scorer)
+        if steps is not None:
+            F = unrolled_wmmse(h, steps)
+        elif scorer in ("rzf", "closed_form"):
+            F = rzf(h, 1.0, 1.0) if scorer == "rzf" else closed_form_precoder(h, 1.0, 1.0)
+        else:
+            raise ValueError(f"scorer: expected 'rzf', 'closed_form' or 'wmmse<T>', got {scorer!r}")
         score = sum_rate(h, F, 1.0).view(draws, B)
-        top = score.topk(restarts - 1, dim=0).indices  # [restarts - 1, B]
+        top = score.topk(want, dim=0).indices  # [restarts - 1, B]
         cols = torch.arange(B, device=top.device)
-        extra = [t.view(draws, B, -1)[top, cols].reshape((restarts - 1) * B, -1) for t in extra]
+        extra = [t.view(draws, B, -1)[top, cols].reshape(want * B, -1) for t in extra]
     return [torch.cat([a, b]) for a, b in zip(first, extra)]
 
 

@@ -18,6 +18,15 @@ minimised over |theta_n| = 1 either element by element, theta_n = exp(j arg(b_n 
 (exact block minimiser, Wu & Zhang 2019 for one user), or by the vectorised majorisation-minimisation step
 theta <- exp(j arg((lambda I - A) theta + b)), lambda = ||A||_F >= lambda_max(A) (Pan et al. 2020).
 Both never increase the quadratic, hence never decrease the WMMSE-bound sum rate.
+
+The element sweep never needs A itself (building it costs N^2 K^2 per problem): with P = F F^H,
+v_n = P conj(r_n) (r_n^T = row n of R_i) and the running composite channel h (it changes by the rank-one term
+(theta_n' - theta_n) l_n r_n^T when element n moves), the quantities of one element update are
+
+    (A theta - b)_n = sum_k conj(l_kn) (c_k h_k^T v_n - alpha_k omega_k u_k conj(r_n^T f_k)),
+    A_nn = (sum_k c_k |l_kn|^2) ||F^T r_n||^2,
+
+O(K M) per element (:func:`factored_element_sweep`, the same iterates as :func:`element_sweep`).
 """
 
 from __future__ import annotations
@@ -59,6 +68,41 @@ def element_sweep(theta: Tensor, A: Tensor, b: Tensor, sweeps: int = 1) -> Tenso
             s = (A[:, n, :] * theta).sum(-1) - diag[:, n] * theta[:, n]
             theta[:, n] = project_unit_modulus(b[:, n] - s)
     return theta
+
+
+def factored_element_sweep(
+    theta: Tensor, h: Tensor, R: Tensor, L: Tensor, F: Tensor, u: Tensor, omega: Tensor, sweeps: int = 1
+) -> Tensor:
+    """:func:`element_sweep` on the quadratic of :func:`wmmse_phase_quadratic` (alpha = 1) without forming A
+    (module doc): theta [B, N] of the hop, h [B, K, M] the composite channel at theta, (R, L) its hop factors."""
+    B, K, M = h.shape
+    ck = omega * (u.real.square() + u.imag.square())  # c_k = omega_k |u_k|^2
+    RF = R @ F  # [B, N, K], entry (n, k) = r_n^T f_k
+    lam = (ck.unsqueeze(-1) * L).conj()  # [B, K, N] = c_k conj(l_kn)
+    # sum_k alpha_k omega_k u_k conj(l_kn r_n^T f_k): the part of b_n without the direct link (that part enters
+    # through h, which includes w).
+    sig = ((omega.to(u.dtype) * u).unsqueeze(-1) * (L * RF.transpose(-2, -1)).conj()).sum(-2)  # [B, N]
+    A_diag = ((ck.unsqueeze(-1) * (L.real.square() + L.imag.square())).sum(-2)
+              * (RF.real.square() + RF.imag.square()).sum(-1))  # [B, N]
+    # Element-major slices, made once: the loop below reads one element's terms per step.
+    lam_n = lam.permute(2, 0, 1).unsqueeze(-2).contiguous().unbind(0)  # N x [B, 1, K]
+    l_n = L.permute(2, 0, 1).unsqueeze(-1).contiguous().unbind(0)  # N x [B, K, 1]
+    r_n = R.transpose(0, 1).unsqueeze(-2).contiguous().unbind(0)  # N x [B, 1, M]
+    v_n = (R @ (F @ F.mH)).conj().transpose(0, 1).unsqueeze(-1).contiguous().unbind(0)  # N x [B, M, 1] = P conj(r_n)
+    th = list(theta.t().unbind(0))
+    h = h.clone()
+    for _ in range(sweeps):
+        # A_nn theta_n + sig_n: theta_n only changes at its own step, so this is fixed for the whole sweep.
+        fixed = (sig + A_diag * torch.stack(th, -1)).t().unbind(0)
+        for n in range(len(th)):
+            grad = torch.bmm(lam_n[n], torch.bmm(h, v_n[n])).view(B)  # sum_k c_k conj(l_kn) h_k^T v_n
+            new = torch.sgn(fixed[n] - grad)  # exp(j arg(b_n - sum_{m != n} A_nm theta_m))
+            h.addcmul_(l_n[n] * (new - th[n]).view(B, 1, 1), r_n[n])
+            th[n] = new
+    theta = torch.stack(th, -1)
+    # sgn(0) = 0 only where the element carries no signal (l_n = 0 or r_n = 0, so h is unaffected): any phase is
+    # optimal there; take 1.
+    return torch.where(theta == 0, torch.ones_like(theta), theta).contiguous()
 
 
 def mm_step(theta: Tensor, A: Tensor, b: Tensor, steps: int = 1) -> Tensor:

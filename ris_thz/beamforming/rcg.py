@@ -12,8 +12,11 @@ Adam (elementwise, so every channel and restart stays an independent problem) dr
 * ``"rzf"``: regularised ZF in closed form (any K);
 * ``"joint"``: a free variable X [B, M, K] on the power sphere, F = sqrt(P) X / ||X||_F.
 
-The best iterate of every channel (over iterations and restarts) is kept, so the result is never below
-the initial point. Optionally the precoder is finally refined by WMMSE (monotone) at the best phases.
+Starts: start 0 is ``phases`` / ``phase_init``, the other ``restarts - 1`` the best of the screened pool of
+:func:`~.base.multistart_phases` (theta = 1, the K single-user alignment chains, random draws; the same pool as
+``ao``). The best iterate of every channel (over iterations and restarts) is kept, so the result is never below
+its best start. Optionally the precoder is finally refined by WMMSE (monotone) at the best phases, and, as in
+``ao``, the closed-form precoder at theta = 1 is returned wherever it is better (:func:`~.ao.keep_theta_one`).
 """
 
 from __future__ import annotations
@@ -21,7 +24,8 @@ from __future__ import annotations
 import torch
 
 from ..system import normalize_power, sum_rate
-from .base import Problem, best_of_restarts, initial_phases, select_restart
+from .ao import keep_theta_one
+from .base import Problem, best_of_restarts, multistart_phases, select_restart
 from .linear import closed_form_precoder, rzf, zf_water_filling
 from .wmmse import wmmse
 
@@ -36,12 +40,32 @@ def _precoder(mode: str, h: Tensor, X: Tensor | None) -> Tensor:
     return normalize_power(X, 1.0)
 
 
+def _best_of(a: dict, b: dict) -> dict:
+    """Per channel the better of two solver results (histories padded with their last row, then the maximum)."""
+    better = b["history"][-1] > a["history"][-1]
+    T = max(a["history"].shape[0], b["history"].shape[0])
+    pad = lambda h: torch.cat([h, h[-1:].expand(T - h.shape[0], -1)])  # noqa: E731
+    return {
+        "F": torch.where(better.view(-1, 1, 1), b["F"], a["F"]),
+        "phases": [torch.where(better.unsqueeze(-1), y, x) for x, y in zip(a["phases"], b["phases"])],
+        "history": torch.maximum(pad(a["history"]), pad(b["history"])),
+        "iterations": max(a["iterations"], b["iterations"]),
+        "info": {"restarts": a["info"]["restarts"] + b["info"]["restarts"],
+                 "precoder": f"{a['info']['precoder']}+{b['info']['precoder']}",
+                 "polish_iterations": max(a["info"]["polish_iterations"], b["info"]["polish_iterations"]),
+                 "won": {a["info"]["precoder"]: int((~better).sum()), b["info"]["precoder"]: int(better.sum())}},
+    }
+
+
 def riemannian_ascent(
     problem: Problem,
     *,
     phases=None,
     phase_init: str = "random",
     restarts: int = 8,
+    screen: int = 16,
+    align_rounds: int = 3,
+    scorer: str = "rzf",
     max_iters: int = 400,
     lr: float = 0.1,
     lr_decay: float = 0.995,
@@ -49,28 +73,37 @@ def riemannian_ascent(
     patience: int = 50,
     precoder: str = "auto",
     polish_iters: int = 50,
+    theta_one_floor: bool = True,
 ) -> dict:
-    """Manifold gradient ascent on a normalised problem; see the module doc and :func:`solve` options."""
+    """Manifold gradient ascent on a normalised problem; see the module doc and :func:`solve` options.
+
+    ``precoder="auto"``: ``joint`` if K > M; for K <= M half of the restarts (rounded up) run with ``zf_wf`` and
+    half with ``joint``, and the better result of every channel is kept. ZF water-filling is the stronger
+    objective at high SNR (it removes the precoder from the search), but at low SNR, where the sum-rate optimum
+    serves few users, it nulls users that get no power and steers the phases away from that optimum (measured
+    on ``paper_aperture``, M = 8, K = 4, N = 64, I = 1: ``zf_wf`` 1.76 vs ``joint`` 2.01 bit/s/Hz)."""
     if restarts < 1:
         raise ValueError(f"restarts: must be >= 1, got {restarts}")
     if max_iters < 0:
         raise ValueError(f"max_iters: must be >= 0, got {max_iters}")
     K, M = problem.num_users, problem.num_antennas
+    options = dict(phases=phases, phase_init=phase_init, screen=screen, align_rounds=align_rounds, scorer=scorer,
+                   max_iters=max_iters, lr=lr, lr_decay=lr_decay, tol=tol, patience=patience,
+                   polish_iters=polish_iters)
+    if precoder == "auto" and K <= M and problem.num_hops > 0:
+        half = (restarts + 1) // 2
+        return _best_of(riemannian_ascent(problem, restarts=half, precoder="zf_wf", **options),
+                        riemannian_ascent(problem, restarts=half, precoder="joint", **options))
     if precoder == "auto":
-        precoder = "zf_wf" if K <= M else "joint"
+        precoder = "joint"
     if problem.num_hops == 0:  # no phases (I = 0): only the free precoder is left to optimise
         precoder = "joint"
     if precoder not in ("zf_wf", "rzf", "joint"):
         raise ValueError(f"precoder: expected 'auto', 'zf_wf', 'rzf' or 'joint', got {precoder!r}")
     if precoder == "zf_wf" and K > M:
         raise ValueError(f"users: precoder='zf_wf' needs K <= M, got K={K} > M={M}; use precoder='joint' or 'rzf'")
-    B = problem.batch_size
-    first = initial_phases(problem, phases, phase_init)
-    if restarts > 1:
-        extra = initial_phases(problem, None, "random", batch=B * (restarts - 1))
-        theta0 = [torch.cat([a, b]) for a, b in zip(first, extra)]
-    else:
-        theta0 = first
+    theta0 = multistart_phases(problem, phases, phase_init, restarts, screen, align_rounds=align_rounds,
+                               scorer=scorer)
     prob = problem.repeat(restarts)
     angles = [t.angle().detach().clone().requires_grad_(True) for t in theta0]
     params = list(angles)
@@ -124,6 +157,9 @@ def riemannian_ascent(
         keep = hist[-1] >= hist[0]
         F = torch.where(keep.view(-1, 1, 1), F_pol, F)
         history.append(torch.maximum(hist[-1], hist[0]))
+    if problem.num_hops and theta_one_floor:  # False: what the ascent reached (see ao's option)
+        best, F, theta = keep_theta_one(problem, history[-1], F, theta)
+        history.append(best)
     return {
         "F": F,
         "phases": theta,

@@ -36,9 +36,12 @@ def refinement(channels: Channels, phases: list[torch.Tensor], *, solver: str, i
     [B, N_i]) and from one uniform random start: what the learned start is worth at equal classical effort."""
     from ..beamforming import solve
 
-    options = {"restarts": 1, "max_iters": int(iters)}
+    # one start, exactly k iterations (no early stop), and what they reach even below theta = 1
+    options = {"restarts": 1, "max_iters": int(iters), "theta_one_floor": False}
     if solver == "rcg":
         options["polish_iters"] = 0  # k gradient steps and nothing else
+    else:
+        options.update(tol=0.0, patience=int(iters) + 1)
     out: dict[str, Any] = {"solver": solver, "iterations": int(iters)}
     for key, start in (("policy_start", {"phases": phases}), ("random_start", {"phase_init": "random"})):
         t0 = time.perf_counter()
