@@ -25,7 +25,16 @@ from ris_thz.channel import ScenarioConfig, make_generator, sample_channels, sce
 from ris_thz.channel.absorption import molecular_absorption
 from ris_thz.system import cascaded_channel, normalize_power, sum_rate
 
-CASES = [dict(antennas=8, users=4, ris_elements=64, num_hops=2), dict(antennas=8, users=32, ris_elements=128, num_hops=2)]
+CASES = [dict(antennas=8, users=4, ris_elements=64, num_hops=2), dict(antennas=8, users=32, ris_elements=128, num_hops=2),
+         dict(kind="iid", antennas=8, users=4, ris_elements=64, num_hops=2)]
+
+
+def normals_per_sample(cfg: ScenarioConfig) -> int:
+    """Standard normals one realisation draws for its fading (2 per complex entry of H_1..H_I, g, w): the
+    raw-RNG yardstick of channel sampling (the RNG bounds it)."""
+    nodes = [cfg.antennas] + [cfg.ris_elements] * cfg.num_hops
+    entries = sum(a * b for a, b in zip(nodes[1:], nodes[:-1])) + cfg.users * (nodes[-1] if cfg.num_hops else 0)
+    return 2 * (entries + cfg.users * cfg.antennas)
 BATCHES = (1, 64, 1024)
 
 
@@ -85,7 +94,7 @@ def main(argv=None) -> list[dict]:
     torch.set_num_threads(args.threads)
     device = torch.device(args.device)
     rows = []
-    header = (f"{'case':<22}{'B':>6}{'samples/s':>12}{'naive':>10}{'ratio':>8}"
+    header = (f"{'case':<26}{'B':>6}{'samples/s':>12}{'naive':>10}{'ratio':>8}{'raw RNG':>10}{'/raw':>7}"
               f"{'sum-rate/s':>13}{'naive':>10}{'ratio':>8}")
     print(f"channel benchmark (torch {torch.__version__}, {args.threads} threads, {device})")
     print(header)
@@ -111,18 +120,24 @@ def main(argv=None) -> list[dict]:
             naive_rates = n_naive / (time.perf_counter() - t)
 
             torch_samples = B * _rate(lambda: sample_channels(cfg, B, generator=gen, device=device), args.min_time)
+            normals = normals_per_sample(cfg)
+            raw_samples = B * _rate(lambda: torch.randn(B, normals, generator=gen, device=device), args.min_time)
             ch = sample_channels(cfg, B, generator=gen, device=device)
             phases = [torch.exp(2j * math.pi * torch.rand(B, n, device=device)) for n in ch.ris_elements]
             F = normalize_power(torch.randn(B, cfg.antennas, cfg.users, dtype=ch.dtype, device=device), 10.0)
             noise = ch.noise_tensor()
             torch_rates = B * _rate(lambda: sum_rate(cascaded_channel(ch.H, ch.g, ch.w, phases), F, noise),
                                     args.min_time)
-            name = f"M={cfg.antennas} K={cfg.users} N={cfg.ris_elements} I={cfg.num_hops}"
+            name = f"{cfg.kind[:3]} M={cfg.antennas} K={cfg.users} N={cfg.ris_elements} I={cfg.num_hops}"
             row = dict(case=name, batch=B, samples_per_s=torch_samples, naive_samples_per_s=naive_samples,
-                       sum_rates_per_s=torch_rates, naive_sum_rates_per_s=naive_rates)
+                       raw_rng_samples_per_s=raw_samples, sum_rates_per_s=torch_rates,
+                       naive_sum_rates_per_s=naive_rates)
             rows.append(row)
-            print(f"{name:<22}{B:>6}{torch_samples:>12.3g}{naive_samples:>10.3g}{torch_samples / naive_samples:>7.1f}x"
+            print(f"{name:<26}{B:>6}{torch_samples:>12.3g}{naive_samples:>10.3g}{torch_samples / naive_samples:>7.1f}x"
+                  f"{raw_samples:>10.3g}{torch_samples / raw_samples:>7.2f}"
                   f"{torch_rates:>13.3g}{naive_rates:>10.3g}{torch_rates / naive_rates:>7.1f}x")
+    print("/raw: sampling throughput over torch.randn drawing the same number of normals (1.00 = RNG-bound); "
+          "the naive numpy twin draws geometric channels (its iid row times the same loop)")
     return rows
 
 
