@@ -145,8 +145,8 @@ def test_training_replay_stores_projected_executed_actions(tmp_path, monkeypatch
     buffers = []
     original = loop.make_replay_buffer
 
-    def capture(cfg, device):
-        buffers.append(original(cfg, device))
+    def capture(cfg, env, device):
+        buffers.append(original(cfg, env, device))
         return buffers[-1]
 
     monkeypatch.setattr(loop, "make_replay_buffer", capture)

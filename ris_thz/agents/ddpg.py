@@ -12,6 +12,7 @@ batch handed to :meth:`Agent.on_collected`, instead of the critic's Q).
 
 from __future__ import annotations
 
+import copy
 from dataclasses import dataclass, field
 
 import torch
@@ -96,11 +97,22 @@ class Agent:
     _current: TensorDictBase | None = field(default=None, init=False, repr=False)  # exact: see on_collected
     _last_actor_loss: torch.Tensor = field(default_factory=lambda: torch.tensor(float("nan")), init=False,
                                            repr=False)  # reported while the actor step is skipped
+    _fast: "FastDDPG | None" = field(default=None, init=False, repr=False)  # see _fast_path
+    _modules: list | None = field(default=None, init=False, repr=False)  # see train
 
     def train(self, mode: bool = True) -> None:
-        """Batch norm in training mode for updates, running statistics while acting."""
-        self.actor.train(mode)
-        self.critic.train(mode)
+        """Batch norm in training mode for updates, running statistics while acting (the ``training`` flag of
+        every submodule of actor and critic, as ``Module.train`` sets it, without its recursion twice a step)."""
+        if self._modules is None:
+            modules = [*self.actor.modules(), *self.critic.modules()]
+            plain = all(type(m).train is torch.nn.Module.train for m in modules)
+            self._modules = modules if plain else []
+        if not self._modules:
+            self.actor.train(mode)
+            self.critic.train(mode)
+            return
+        for m in self._modules:
+            m.training = mode
 
     def fit_whitening(self, observation: torch.Tensor) -> None:
         """Fit the input whitening of actor and critic on the first collected observations."""
@@ -147,10 +159,11 @@ class Agent:
         return self.actor.training and any(isinstance(m, torch.nn.modules.batchnorm._BatchNorm)
                                            for m in self.actor.modules())
 
-    def _descend(self, loss: torch.Tensor, optim: torch.optim.Optimizer, params) -> None:
-        """One gradient step on ``loss`` (with optional gradient-norm clipping)."""
+    def _descend(self, loss: torch.Tensor, optim: torch.optim.Optimizer, params, inputs=None) -> None:
+        """One gradient step on ``loss`` (with optional gradient-norm clipping); ``inputs``: the only tensors
+        whose gradients the backward pass computes (the fast path's actor step: not the critic's)."""
         optim.zero_grad(set_to_none=True)
-        loss.backward()
+        loss.backward(inputs=inputs)
         if self.cfg.grad_clip > 0:
             torch.nn.utils.clip_grad_norm_(_trainable(params), self.cfg.grad_clip)
         optim.step()
@@ -160,18 +173,37 @@ class Agent:
         if cfg.reward_scale != 1.0:
             batch = batch.clone(False)
             batch.set(("next", "reward"), batch.get(("next", "reward")) * cfg.reward_scale)
+        fast = self._fast_path()
         # Critic first, then the actor against the updated critic (torchrl sota-implementations/ddpg order).
-        loss_value, _ = self.loss.loss_value(batch)
+        if fast is not None:
+            loss_value = fast.loss_value(batch)
+        else:
+            loss_value, _ = self.loss.loss_value(batch)
         self._descend(loss_value, self.optim_critic, self.loss.value_network_params)
-        loss_actor = self.actor_loss(batch)
+        if fast is not None and cfg.actor_gradient != "exact":
+            loss_actor = fast.loss_actor(batch)
+            inputs = fast.actor_params
+        else:
+            loss_actor, inputs = self.actor_loss(batch), None
         if loss_actor is not None:
-            self._descend(loss_actor, self.optim_actor, self.loss.actor_network_params)
+            self._descend(loss_actor, self.optim_actor, self.loss.actor_network_params, inputs)
             self._last_actor_loss = loss_actor.detach()
         self.num_updates += 1
         if self.num_updates % max(1, cfg.target_update_interval) == 0:
-            self.target_updater.step()
+            if fast is not None:
+                fast.soft_update()
+            else:
+                self.target_updater.step()
         self.schedule.after_update()
         return {"loss_actor": self._last_actor_loss, "loss_value": loss_value.detach()}
+
+    def _fast_path(self) -> "FastDDPG | None":
+        """The plain-module twin of ``DDPGLoss`` (same tensors, same operations, same order: bit-identical
+        losses, gradients and targets without TorchRL's per-call parameter swapping); None for other losses
+        (TD3: its own TD3Loss path)."""
+        if self._fast is None and FastDDPG.supports(self.loss):
+            self._fast = FastDDPG(self.loss, self.target_updater)
+        return self._fast
 
     def lrs(self) -> list[float]:
         """Current (actor, critic) learning rates."""
@@ -194,11 +226,80 @@ class Agent:
 
     def load_state_dict(self, state: dict) -> None:
         self.loss.load_state_dict(state["loss"])
+        self._fast = None  # the twins are rebuilt on the loaded tensors
         self.optim_actor.load_state_dict(state["optim_actor"])
         self.optim_critic.load_state_dict(state["optim_critic"])
         self.exploration.load_state_dict(state["exploration"])
         self.num_updates = int(state["num_updates"])
         self.schedule.t = self.num_updates  # one after_update() per update (inverse_time resumes at t)
+
+
+class FastDDPG:
+    """``DDPGLoss.loss_value`` / ``loss_actor`` and ``SoftUpdate.step`` on plain modules.
+
+    The target networks are deep copies of actor and critic whose tensors *are* the loss's target parameters
+    and buffers (``to_module`` once, not per call), so the soft update and the checkpoint see them; the
+    actor's step back-propagates into the actor's parameters only (``inputs``), as TorchRL's detached critic
+    parameters do. Same operations in the same order as TorchRL 0.15 (TD(0): r + gamma * (~terminated) * Q',
+    l2 loss, mean; lerp_ with weight 1 - (1 - tau)): the results are bit-identical (tests/test_agents_ddpg_fast.py)."""
+
+    def __init__(self, loss: DDPGLoss, updater: SoftUpdate):
+        self.loss = loss
+        self.actor, self.critic = loss.actor_network, loss.value_network
+        self.actor_in = list(self.actor.in_keys)
+        self.critic_in = list(self.critic.in_keys)
+        self.action_key = self.actor.out_keys[0]
+        self.value_key = self.critic.out_keys[0]
+        self.actor_target = copy.deepcopy(self.actor)
+        self.critic_target = copy.deepcopy(self.critic)
+        loss.target_actor_network_params.to_module(self.actor_target)  # shares the target tensors
+        loss.target_value_network_params.to_module(self.critic_target)
+        # the twins run in their source's mode, submodule by submodule (batch norm), as the swapped loss does
+        self.mode_pairs = [*zip(self.actor_target.modules(), self.actor.modules()),
+                           *zip(self.critic_target.modules(), self.critic.modules())]
+        self.gamma = loss.value_estimator.gamma
+        self.actor_params = [p for p in loss.actor_network_params.values(True, True) if p.requires_grad]
+        if not updater.initialized:
+            updater.init_()
+        self.sources, self.targets = [], []
+        for key, param in updater._sources.items(True, True):
+            self.sources.append(param.data)
+            self.targets.append(updater._targets.get(f"target_{key}" if isinstance(key, str)
+                                                     else (f"target_{key[0]}", *key[1:])).data)
+        self.weight = 1 - updater.eps
+
+    @staticmethod
+    def supports(loss) -> bool:
+        """A DDPGLoss over one-output TensorDictModules (not sequences) whose critic reads the actor's action."""
+        actor, critic = getattr(loss, "actor_network", None), getattr(loss, "value_network", None)
+        plain = (lambda m: isinstance(m, TensorDictModule) and not isinstance(m, TensorDictSequential)
+                 and len(m.out_keys) == 1)
+        return (type(loss) is DDPGLoss and plain(actor) and plain(critic)
+                and actor.out_keys[0] in critic.in_keys)
+
+    def _q(self, module, td: TensorDictBase, action: torch.Tensor | None = None) -> torch.Tensor:
+        args = [action if (action is not None and k == self.action_key) else td.get(k) for k in self.critic_in]
+        return module.module(*args)
+
+    def loss_value(self, batch: TensorDictBase) -> torch.Tensor:
+        for twin, source in self.mode_pairs:
+            twin.training = source.training
+        pred = self._q(self.critic, batch).squeeze(-1)
+        nxt = batch.get("next")
+        with torch.no_grad():  # target parameters and replayed data: no graph either way
+            next_action = self.actor_target.module(*[nxt.get(k) for k in self.actor_in])
+            next_value = self._q(self.critic_target, nxt, next_action)
+            not_terminated = (~nxt.get("terminated")).int()
+            target = (nxt.get("reward") + self.gamma * not_terminated * next_value).squeeze(-1)
+        return torch.nn.functional.mse_loss(pred, target, reduction="none").mean()
+
+    def loss_actor(self, batch: TensorDictBase) -> torch.Tensor:
+        action = self.actor.module(*[batch.get(k) for k in self.actor_in])
+        return (-self._q(self.critic, batch, action).squeeze(-1)).mean()
+
+    @torch.no_grad()
+    def soft_update(self) -> None:
+        torch._foreach_lerp_(self.targets, self.sources, self.weight)
 
 
 def _trainable(params) -> list[torch.Tensor]:
@@ -297,11 +398,26 @@ def assemble(cls: type[Agent], parts: Parts, loss, critic_params, agent_cfg: Age
     loss.make_value_estimator(gamma=agent_cfg.gamma)
     target_updater = SoftUpdate(loss, tau=agent_cfg.tau)
     wd = agent_cfg.lr_decay if agent_cfg.lr_decay_mode == "weight_decay" else 0.0
-    optim_actor = torch.optim.Adam(_trainable(loss.actor_network_params), lr=agent_cfg.actor_lr, weight_decay=wd)
-    optim_critic = torch.optim.Adam(_trainable(critic_params), lr=agent_cfg.critic_lr, weight_decay=wd)
+    kind = adam_options(agent_cfg)
+    optim_actor = torch.optim.Adam(_trainable(loss.actor_network_params), lr=agent_cfg.actor_lr, weight_decay=wd,
+                                   **kind)
+    optim_critic = torch.optim.Adam(_trainable(critic_params), lr=agent_cfg.critic_lr, weight_decay=wd, **kind)
     schedule = LRSchedule([optim_actor, optim_critic], agent_cfg.lr_decay_mode, agent_cfg.lr_decay, agent_cfg.min_lr)
     return cls(parts.actor, parts.critic, parts.exploration, parts.policy, loss, target_updater, optim_actor,
                optim_critic, schedule, agent_cfg, projection=parts.projection, env=env)
+
+
+ADAM_IMPLS = ("foreach", "single", "fused")
+
+
+def adam_options(agent_cfg: AgentConfig) -> dict:
+    """``agent.adam`` (default ``foreach``): torch's multi-tensor Adam -- bit-identical to the single-tensor
+    loop (torch's CPU default) and ~1.3-2.5x faster on CPU; ``fused``: one kernel per tensor (~3-7x faster
+    on CPU, not bit-identical: last-digit differences that grow over a run; opt-in)."""
+    impl = getattr(agent_cfg, "adam", "foreach")
+    if impl not in ADAM_IMPLS:
+        raise ValueError(f"agent.adam: expected one of {list(ADAM_IMPLS)}, got {impl!r}")
+    return {"foreach": {"foreach": True}, "single": {"foreach": False}, "fused": {"fused": True}}[impl]
 
 
 def make_agent(obs_dim: int, action_dim: int, agent_cfg: AgentConfig, net_cfg: NetworkConfig,

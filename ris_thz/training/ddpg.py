@@ -9,21 +9,20 @@ from __future__ import annotations
 import time
 
 import torch
+from tensordict import TensorDict
 from omegaconf import OmegaConf
 from torchrl.collectors import Collector
-from torchrl.data import LazyTensorStorage, TensorDictReplayBuffer
 
 from ..agents.config import DDPGConfig
 from ..agents.ddpg import make_agent
 from ..system import throughput_bps
 from .guard import check_finite, guard_state
+from .replay import REPLAY_KEYS, make_replay_buffer
 from .resume import (carrier_state, env_state, load_carrier, load_env_state, load_replay, load_rng_state,
                      replay_state)
 from .registry import AgentSpec, register_agent
 from .state import TrainContext
 
-REPLAY_KEYS = ("observation", "action", ("next", "observation"), ("next", "reward"), ("next", "done"),
-               ("next", "terminated"))
 
 
 # ---- builders --------------------------------------------------------------------------------------------
@@ -33,11 +32,6 @@ def build_ddpg(env, cfg, device: torch.device):
     action_dim = int(env.action_spec.shape[-1])
     return make_agent(obs_dim, action_dim, OmegaConf.to_object(cfg.agent), OmegaConf.to_object(cfg.network),
                       num_envs=int(env.batch_size[0]), device=device, env=env)
-
-
-def make_replay_buffer(cfg, device: torch.device) -> TensorDictReplayBuffer:
-    return TensorDictReplayBuffer(storage=LazyTensorStorage(int(cfg.agent.buffer_size), device=device),
-                                  batch_size=int(cfg.agent.batch_size))
 
 
 def make_collector(env, policy, *, steps: int, init_random_frames: int, device) -> Collector:
@@ -56,7 +50,7 @@ def train_ddpg(ctx: TrainContext) -> dict:
     if remaining <= 0:
         return stats
     t_start = time.perf_counter()
-    replay = make_replay_buffer(cfg, ctx.device)
+    replay = make_replay_buffer(cfg, env, ctx.device)
     random_frames = int(budget.init_random_frames)
     agent.train(False)  # acting mode before the collector's first policy call (batch norm, B = 1)
     collector = make_collector(env, agent.policy, steps=remaining,
@@ -65,10 +59,15 @@ def train_ddpg(ctx: TrainContext) -> dict:
         restore_collection(ctx, collector, replay)
     carrier = {}  # the carrier at the end of collection (shutdown() drops it; the last checkpoint needs it)
     ctx.trainer_state = lambda: {"env": env_state(env), "carrier": carrier.get("last") or carrier_state(collector),
-                                 "replay": replay_state(replay, float(budget.checkpoint_replay_max_gib))}
+                                 "replay": replay_state(replay, float(budget.checkpoint_replay_max_gib)),
+                                 "current": None if agent._current is None else agent._current.to_dict()}
     bar = progress_bar(ctx.progress, total, state.step, ctx.label)
     if not state.last_losses:
         state.last_losses = {"loss_actor": float("nan"), "loss_value": float("nan")}
+    # config values read once (a DictConfig attribute costs ~10-100 us; several per step added up)
+    batch_size, updates = int(cfg.agent.batch_size), int(cfg.agent.updates_per_batch)
+    log_interval = int(cfg.logger.log_interval)
+    exploration, schedule = agent.exploration, agent.schedule
     try:
         for data in collector:
             data = data.reshape(-1)
@@ -79,26 +78,26 @@ def train_ddpg(ctx: TrainContext) -> dict:
             reward = float(nxt.get("reward").mean())
             state.add_reward(reward)
             state.best.update(nxt)
-            agent.exploration.step(1)
+            exploration.step(1)
             if not state.whitened:
                 agent.fit_whitening(data.get("observation"))
                 state.whitened = True
             data = agent.on_collected(data)  # feasible_actions: projected actions; exact: the current channels
             replay.extend(data.select(*REPLAY_KEYS).detach())
-            if state.frames >= random_frames and len(replay) >= int(cfg.agent.batch_size):
+            if state.frames >= random_frames and len(replay) >= batch_size:
                 agent.train(True)
-                for _ in range(int(cfg.agent.updates_per_batch)):
+                for _ in range(updates):
                     state.last_losses = agent.update(replay.sample())
                     stats["train_updates"] += 1
                 agent.train(False)
             episode_end = state.step % T == 0
             if episode_end:
                 state.episode += 1
-                agent.schedule.after_episode()
-            if state.step % int(cfg.logger.log_interval) == 0 or state.step == total:
+                schedule.after_episode()
+            if state.step % log_interval == 0 or state.step == total:
                 elapsed = time.perf_counter() - t_start
                 ctx.logger.log(metrics_row(ctx, reward, state.episode_average_reward, state.last_losses, elapsed,
-                                           stats, sigma=exploration_sigma(agent.exploration)))
+                                           stats, sigma=exploration_sigma(exploration)))
             if episode_end:
                 state.end_episode()
             if end_of_step(ctx, bar, t_start, reward=reward, losses=state.last_losses):
@@ -121,6 +120,9 @@ def restore_collection(ctx: TrainContext, collector, replay) -> None:
         load_carrier(collector, saved["carrier"])
     if saved.get("replay") is not None:
         load_replay(replay, saved["replay"])
+    if saved.get("current") is not None:  # actor_gradient=exact: the channels the next actor step optimises
+        agent = ctx.learner
+        agent._current = TensorDict.from_dict(saved["current"], batch_size=[int(ctx.env.batch_size[0])]).to(ctx.device)
     load_rng_state(ctx.resume_state, ctx.device)
 
 
@@ -154,10 +156,11 @@ def end_of_step(ctx: TrainContext, bar, t_start: float, *, reward: float | None 
     """The NaN / inf guard (:func:`check_finite`: ``reward``, ``losses``, gradients; the parameters before every
     checkpoint), then a checkpoint every ``budget.checkpoint_interval`` steps and the progress bar; True once
     the run is past ``budget.max_seconds`` (every trainer calls this after each step)."""
-    state, budget = ctx.state, ctx.cfg.budget
-    stop = bool(budget.max_seconds) and time.perf_counter() - t_start > float(budget.max_seconds)
-    save = state.step % int(budget.checkpoint_interval) == 0
-    last = stop or state.step >= ctx.total_steps  # the run checkpoints once more after the loop
+    state = ctx.state
+    checkpoint_interval, max_seconds, total = _step_settings(ctx)
+    stop = bool(max_seconds) and time.perf_counter() - t_start > max_seconds
+    save = state.step % checkpoint_interval == 0
+    last = stop or state.step >= total  # the run checkpoints once more after the loop
     check_finite(ctx, reward=reward, losses=losses, parameters=save or last)  # a bad state is never saved
     if save:
         ctx.save()
@@ -168,6 +171,17 @@ def end_of_step(ctx: TrainContext, bar, t_start: float, *, reward: float | None 
             bar.set_postfix(avg_reward=f"{state.reward_sum / state.step:.3f}",
                             best=f"{float(state.best.sum_rate.mean()):.3f}")
     return stop
+
+
+def _step_settings(ctx: TrainContext) -> tuple[int, float, int]:
+    """(budget.checkpoint_interval, budget.max_seconds or 0, total steps) of ``ctx``, read from the config once
+    per run (kept in ``ctx.extra``)."""
+    settings = ctx.extra.get("step_settings")
+    if settings is None:
+        budget = ctx.cfg.budget
+        settings = (int(budget.checkpoint_interval), float(budget.max_seconds or 0.0), ctx.total_steps)
+        ctx.extra["step_settings"] = settings
+    return settings
 
 
 def exploration_sigma(module) -> float:

@@ -35,6 +35,20 @@ def _optimizers(learner) -> list[tuple[str, torch.optim.Optimizer]]:
     return found
 
 
+def _optimizers_cached(guard: dict, learner) -> list[tuple[str, torch.optim.Optimizer, list[torch.Tensor]]]:
+    """(label, optimiser, its parameters) of ``learner``, found once per learner and parameter set (the
+    per-step search over the learner's attributes was a visible share of a small step)."""
+    cached = guard.get("optimizers")
+    if cached is not None and cached[0] is learner:
+        entries = cached[1]
+        if all(len(params) == sum(len(g["params"]) for g in opt.param_groups) for _, opt, params in entries):
+            return entries
+    entries = [(label, opt, [p for group in opt.param_groups for p in group["params"]])
+               for label, opt in _optimizers(learner)]
+    guard["optimizers"] = (learner, entries)
+    return entries
+
+
 def _probe(tensors: list[torch.Tensor], device) -> torch.Tensor:
     """A cheap finiteness probe of ``tensors`` (one fused kernel): the largest per-tensor L2 norm, non-finite when
     an entry is NaN / inf -- or when a norm overflows float32 (:func:`_all_finite` then decides)."""
@@ -42,6 +56,8 @@ def _probe(tensors: list[torch.Tensor], device) -> torch.Tensor:
         return torch.zeros((), dtype=torch.float64, device=device)
     tensors = [t.detach() for t in tensors]
     norms = torch._foreach_norm(tensors) if hasattr(torch, "_foreach_norm") else [t.norm() for t in tensors]
+    if len({(n.dtype, n.device) for n in norms}) == 1:  # one stack, one max, one cast (the same number)
+        return torch.stack(norms).max().to(device, torch.float64)
     return torch.stack([n.to(device, torch.float64) for n in norms]).max()
 
 
@@ -66,15 +82,14 @@ def check_finite(ctx: TrainContext, *, reward: float | None = None, losses: dict
     if reward is not None:
         names.append("reward")
         values.append(torch.as_tensor(float(reward), dtype=torch.float64, device=device))
-    optimizers, probed = _optimizers(learner), {}
+    optimizers, probed = _optimizers_cached(guard, learner), {}
     updated = learner.num_updates != guard["updates"]
     guard["updates"] = learner.num_updates
     if updated:
         for name, value in (losses or {}).items():
             names.append(name)
             values.append(torch.as_tensor(value).detach().reshape(-1)[0].to(device, torch.float64))
-    for label, opt in optimizers:
-        params = [p for group in opt.param_groups for p in group["params"]]
+    for label, opt, params in optimizers:
         if updated:
             probed[f"{label} gradient"] = [p.grad for p in params if p.grad is not None]
         if parameters:
@@ -95,7 +110,7 @@ def check_finite(ctx: TrainContext, *, reward: float | None = None, losses: dict
             continue  # a placeholder, not a divergence
         bad.append((name, value))
     if bad:
-        _diverged(ctx, bad, optimizers)
+        _diverged(ctx, bad, [(label, opt) for label, opt, _ in optimizers])
 
 
 def _diverged(ctx: TrainContext, bad: list[tuple[str, float]], optimizers) -> None:
