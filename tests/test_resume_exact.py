@@ -82,11 +82,13 @@ def test_killed_and_resumed_run_equals_uninterrupted_run(tmp_path, agent):
     td3 shares DDPG's loop and OU's state rides in the carrier, so ddpg and sumrate cover the code paths."""
     extra = AGENTS[agent]
     straight = [tmp_path / "straight", tmp_path / "again"][: 2 if agent == "ddpg" else 1]
-    for out in straight:
-        done = subprocess.run(_cmd(out, extra), env=_env(), capture_output=True, text=True, timeout=300)
-        assert done.returncode == 0, done.stderr[-3000:]
+    procs = [subprocess.Popen(_cmd(out, extra), env=_env(), stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
+                              text=True) for out in straight]  # side by side with the killed run (2 cores)
     killed = tmp_path / "killed"
     step = _run_killed_then_resumed(killed, extra, kill_after_step=30)
+    for proc in procs:
+        _, err = proc.communicate(timeout=300)
+        assert proc.returncode == 0, err[-3000:]
     assert 0 < step < 100 and step % 7 == 0  # resumed from a mid-episode checkpoint, past the random frames
     a, b = _metrics(straight[0]), _metrics(killed)
     assert [r["step"] for r in b] == [str(s) for s in range(1, 101)]  # no row lost, none repeated

@@ -2,6 +2,7 @@
 job is recorded in its dir, the other jobs run, and the sweep dir gets ``sweep_summary.csv`` / ``.json``."""
 
 import csv
+import importlib.util
 import json
 import os
 import subprocess
@@ -19,22 +20,45 @@ SMALL = ["+experiment=iid_literature", "budget=smoke", "network=small", "eval_sc
 PLUGIN = {"local": "hydra_plugins.hydra_submitit_launcher", "parallel": "hydra_plugins.hydra_joblib_launcher"}
 
 
-def _multirun(tmp_path: Path, module: str, *args: str, timeout: int = 240) -> subprocess.CompletedProcess:
+def _start(tmp_path: Path, module: str, *args: str) -> subprocess.Popen:
     env = dict(os.environ, WANDB_MODE="disabled")
-    return subprocess.run([sys.executable, "-m", module, "-m", *args, f"hydra.sweep.dir={tmp_path}"],
-                          cwd=tmp_path, capture_output=True, text=True, timeout=timeout, env=env)
+    return subprocess.Popen([sys.executable, "-m", module, "-m", *args, f"hydra.sweep.dir={tmp_path}"], cwd=tmp_path,
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env)
 
 
-@pytest.mark.parametrize("launcher", ["basic", "local", "parallel"])  # Hydra's own, submitit_local, joblib
-def test_a_rejected_job_does_not_stop_the_sweep(tmp_path, launcher):
-    if launcher in PLUGIN:
-        pytest.importorskip(PLUGIN[launcher])
-    chosen = [] if launcher == "basic" else [f"hydra/launcher={launcher}"]
-    proc = _multirun(tmp_path, "ris_thz.train", *chosen, *SMALL, "seed=-1,0")  # job 0 is rejected (seed < 0)
-    assert proc.returncode == EXIT_SWEEP_FAILED, proc.stderr[-2000:]
+LAUNCHERS = ["basic", "local", "parallel"]  # Hydra's own, submitit_local, joblib
+
+
+@pytest.fixture(scope="module")
+def sweeps(tmp_path_factory):
+    """Every sweep of this module, started at once (the 2 cores run them side by side): per launcher a train
+    sweep whose job 0 is rejected (seed < 0), and an evaluate sweep of good jobs. {name: (dir, rc, stderr)}."""
+    procs = {}
+    for launcher in LAUNCHERS:
+        if launcher in PLUGIN and importlib.util.find_spec(PLUGIN[launcher]) is None:
+            continue
+        d = tmp_path_factory.mktemp(f"sweep_{launcher}")
+        chosen = [] if launcher == "basic" else [f"hydra/launcher={launcher}"]
+        procs[launcher] = (d, _start(d, "ris_thz.train", *chosen, *SMALL, "seed=-1,0"))
+    d = tmp_path_factory.mktemp("sweep_evaluate")
+    procs["evaluate"] = (d, _start(d, "ris_thz.evaluate", "scenario=iid", "schemes=[zf_wf]", "num_channels=4",
+                                   "seed=0,1"))
+    out = {}
+    for name, (d, proc) in procs.items():
+        _, err = proc.communicate(timeout=400)
+        out[name] = (d, proc.returncode, err)
+    return out
+
+
+@pytest.mark.parametrize("launcher", LAUNCHERS)
+def test_a_rejected_job_does_not_stop_the_sweep(sweeps, launcher):
+    if launcher not in sweeps:
+        pytest.skip(f"{PLUGIN[launcher]} not installed")
+    tmp_path, returncode, stderr = sweeps[launcher]
+    assert returncode == EXIT_SWEEP_FAILED, stderr[-2000:]
     if launcher == "basic":  # submitit keeps a job's stderr in the sweep dir's .submitit/ logs
-        assert "error: seed: must be an integer in [0, 2**63 - 1], got -1" in proc.stderr
-    assert "sweep: 2 jobs (1 ok, 1 rejected)" in proc.stderr
+        assert "error: seed: must be an integer in [0, 2**63 - 1], got -1" in stderr
+    assert "sweep: 2 jobs (1 ok, 1 rejected)" in stderr
 
     summaries = sorted(tmp_path.glob("*/summary.json"))
     assert len(summaries) == 1  # the valid job ran to the end, with its resolved config beside its results
@@ -51,9 +75,9 @@ def test_a_rejected_job_does_not_stop_the_sweep(tmp_path, launcher):
     assert json.loads((tmp_path / "sweep_summary.json").read_text())["counts"] == {"rejected": 1, "ok": 1}
 
 
-def test_a_sweep_of_good_jobs_exits_zero(tmp_path):
-    proc = _multirun(tmp_path, "ris_thz.evaluate", "scenario=iid", "schemes=[zf_wf]", "num_channels=4", "seed=0,1")
-    assert proc.returncode == 0, proc.stderr[-2000:]
+def test_a_sweep_of_good_jobs_exits_zero(sweeps):
+    tmp_path, returncode, stderr = sweeps["evaluate"]
+    assert returncode == 0, stderr[-2000:]
     with open(tmp_path / "sweep_summary.csv") as f:
         rows = list(csv.DictReader(f))
     assert [r["status"] for r in rows] == ["ok", "ok"]

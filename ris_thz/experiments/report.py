@@ -13,6 +13,8 @@ Everything is computed from the figure dirs' CSV + ``figure.json`` (as the plots
 
 from __future__ import annotations
 
+import functools
+
 import math
 import re
 from collections.abc import Callable
@@ -493,7 +495,8 @@ def headline_paragraph(cells: dict) -> str:
             "than the paper's ZF), so \"+50 %\" must name its baseline. In this run: " + "; ".join(parts) + ".")
 
 
-def calibration_lines() -> list[str]:
+@functools.lru_cache(maxsize=1)  # the fit check bisects three link budgets (~10-30 s); one per process
+def calibration_lines() -> tuple[str, ...]:
     """REPORT section: the fitted ``extra_loss_db`` of ``paper_calibrated`` with its crossings and residuals,
     and issue 11's single-user LoS link-budget table, both recomputed with the project's functions (~30 s)."""
     from . import calibrate
@@ -510,7 +513,7 @@ def calibration_lines() -> list[str]:
     lines += ["", "Link budget (single user, pure LoS, N_i = 128 unless noted, M = 8, 10 W, BS spacing "
               "lambda/2; 1 Gbps = SNR -12.26 dB; bisection on the distance):", ""]
     lines += calibrate.table_lines(calibrate.link_budget_rows(check["extra_loss_db"]))
-    return lines + [""]
+    return tuple(lines + [""])
 
 
 # ---- the document --------------------------------------------------------------------------------------
