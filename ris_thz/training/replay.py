@@ -29,6 +29,14 @@ REPLAY_KEYS = ("observation", "action", ("next", "observation"), ("next", "rewar
 _SMALL_KEYS = ("action", ("next", "reward"), ("next", "done"), ("next", "terminated"))
 
 
+def stored_bytes(buffer: TensorDictReplayBuffer) -> int:
+    """Bytes of the transitions a TorchRL buffer holds (its first ``len`` storage rows)."""
+    n = len(buffer)
+    if not n:
+        return 0
+    return sum(t.element_size() * t[:n].numel() for t in buffer._storage._storage.values(True, True))
+
+
 def channel_table_layout(env) -> int | None:
     """Where the static channel features start in the flat observation, or None when they are not static
     (``observation=cascaded`` mixes the phases in, ``gauss_markov`` channels move, ``vecnorm`` re-whitens every
@@ -114,10 +122,8 @@ class ChannelTableReplay:
 
     # ---- what a checkpoint stores (ris_thz.training.resume) -------------------------------------------------
     def nbytes(self) -> int:
-        n = len(self.buffer)
-        stored = sum(t.element_size() * t[:n].numel() for t in self.buffer._storage._storage.values(True, True)) \
-            if n else 0
-        return stored + (self.table.element_size() * self.table.numel() if self.table is not None else 0)
+        table = self.table.element_size() * self.table.numel() if self.table is not None else 0
+        return stored_bytes(self.buffer) + table
 
     def extra_state(self) -> dict:
         return {"table": self.table, "cursor": self.cursor, "current": self.current,

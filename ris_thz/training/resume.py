@@ -46,13 +46,9 @@ def load_carrier(collector, state: dict) -> None:
 
 def replay_bytes(replay) -> int:
     """Bytes of the replay buffer's stored transitions (and channel table)."""
-    if hasattr(replay, "nbytes"):
-        return replay.nbytes()
-    n = len(replay)
-    if not n:
-        return 0
-    storage = replay._storage._storage
-    return sum(t.element_size() * t[:n].numel() for t in storage.values(True, True))
+    from .replay import stored_bytes
+
+    return replay.nbytes() if hasattr(replay, "nbytes") else stored_bytes(replay)
 
 
 def replay_state(replay, max_gib: float) -> dict | None:
