@@ -109,12 +109,15 @@ def heldout_row(name: str, run_dir: Path) -> dict:
         "policy_polished_ms": refined.get("policy_start", {}).get("ms_per_channel"),
         "random_polished_to_ao": refined.get("random_start", {}).get("ratio_to_ao"),
         "train_s": s.get("train", {}).get("seconds_this_session"),
+        # training channels (env frames) per second: each update of the sumrate learner sees num_envs fresh ones
+        "train_samples_per_s": s.get("train", {}).get("frames_per_s"),
     }
 
 
 def format_heldout(rows: list[dict]) -> str:
     head = (f"{'set':<4} {'theta=1 ref':>12} {'rand 1 ev':>9} {'AO':>7} {'AO ms':>7} {'policy 1 act':>12} "
-            f"{'/AO':>6} {'/theta1':>8} {'ms':>6} {'untrained':>9} {'pol+10AO':>9} {'rnd+10AO':>9} {'train s':>8}")
+            f"{'/AO':>6} {'/theta1':>8} {'ms':>6} {'untrained':>9} {'pol+10AO':>9} {'rnd+10AO':>9} {'train s':>8} "
+            f"{'samples/s':>9}")
     lines = [head, "-" * len(head)]
     f = (lambda v, spec: format(v, spec) if isinstance(v, (int, float)) and v == v else "-")
     for r in rows:
@@ -123,9 +126,11 @@ def format_heldout(rows: list[dict]) -> str:
                      f"{f(r['single_to_ao'], '6.3f')} {f(r['single_to_theta_one'], '7.2f')}x "
                      f"{f(r['single_action_ms'], '6.2f')} {f(r['untrained_to_ao'], '9.3f')} "
                      f"{f(r['policy_polished_to_ao'], '9.3f')} "
-                     f"{f(r['random_polished_to_ao'], '9.3f')} {f(r['train_s'], '8.0f')}")
+                     f"{f(r['random_polished_to_ao'], '9.3f')} {f(r['train_s'], '8.0f')} "
+                     f"{f(r.get('train_samples_per_s'), '9.0f')}")
     lines.append("ratios (/AO, untrained, pol+10AO = policy + 10 AO iterations, rnd+10AO = one random start + 10) "
-                 "to full AO (4 screened restarts) on the same held-out channels; theta=1 ref: "
+                 "to full AO (4 screened restarts) on the same held-out channels; ms: the single action per channel; "
+                 "samples/s: training channels per second; theta=1 ref: "
                  + ", ".join(sorted({str(r['theta_one_reference']) for r in rows})))
     return "\n".join(lines)
 

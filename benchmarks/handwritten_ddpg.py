@@ -84,15 +84,51 @@ def soft_update(target: nn.Module, source: nn.Module, tau: float) -> None:
             t.mul_(1.0 - tau).add_(s, alpha=tau)
 
 
+class Learner:
+    """Actor, critic, their targets and Adam: one DDPG update (critic, then actor, then the soft target update).
+
+    ``adam``: ``default`` (torch's CPU default, the yardstick's), ``foreach`` (the app's default) or ``fused``;
+    ``gamma = 0`` skips the target
+    forward passes (r + 0 * Q' = r), as the app's default agent does, so the floor below compares like with like.
+    """
+
+    def __init__(self, obs_dim: int, action_dim: int, *, hidden: int = 512, lr: float = 1e-3, gamma: float = 0.99,
+                 tau: float = 1e-3, adam: str = "default"):
+        self.actor, self.critic = Actor(obs_dim, action_dim, hidden), Critic(obs_dim, action_dim, hidden)
+        self.actor_t, self.critic_t = copy.deepcopy(self.actor), copy.deepcopy(self.critic)
+        kw = {"default": {}, "foreach": {"foreach": True}, "fused": {"fused": True}}[adam]
+        self.opt_a = torch.optim.Adam(self.actor.parameters(), lr=lr, **kw)
+        self.opt_c = torch.optim.Adam(self.critic.parameters(), lr=lr, **kw)
+        self.gamma, self.tau = gamma, tau
+
+    def update(self, sb, ab, rb, s2b) -> None:
+        self.actor.train()
+        self.critic.train()
+        if self.gamma == 0:
+            y = rb
+        else:
+            with torch.no_grad():  # truncation only (never terminated): always bootstrap
+                y = rb + self.gamma * self.critic_t(s2b, self.actor_t(s2b))
+        loss_c = (self.critic(sb, ab) - y).pow(2).mean()
+        self.opt_c.zero_grad()
+        loss_c.backward()
+        self.opt_c.step()
+        loss_a = -self.critic(sb, self.actor(sb)).mean()
+        self.opt_a.zero_grad()
+        loss_a.backward()
+        self.opt_a.step()
+        soft_update(self.actor_t, self.actor, self.tau)
+        soft_update(self.critic_t, self.critic, self.tau)
+
+
 def run(steps: int, *, batch: int = 16, warmup: int = 64, T: int = 20, seed: int = 0, gamma: float = 0.99,
-        tau: float = 1e-3, lr: float = 1e-3, capacity: int = 100_000) -> dict:
+        tau: float = 1e-3, lr: float = 1e-3, capacity: int = 100_000, adam: str = "default",
+        hidden: int = 512) -> dict:
     """``steps`` env + update steps (updates start after ``warmup`` random steps); returns steps/s."""
     torch.manual_seed(seed)
     env = Env(T, seed)
     obs_dim, action_dim = 2 * (M * K + N + N * M + K * N + K * M), 2 * (M * K + N)
-    actor, critic = Actor(obs_dim, action_dim), Critic(obs_dim, action_dim)
-    actor_t, critic_t = copy.deepcopy(actor), copy.deepcopy(critic)
-    opt_a, opt_c = torch.optim.Adam(actor.parameters(), lr=lr), torch.optim.Adam(critic.parameters(), lr=lr)
+    learner = Learner(obs_dim, action_dim, hidden=hidden, lr=lr, gamma=gamma, tau=tau, adam=adam)
     S = torch.zeros(capacity, obs_dim)
     A = torch.zeros(capacity, action_dim)
     R = torch.zeros(capacity, 1)
@@ -102,38 +138,42 @@ def run(steps: int, *, batch: int = 16, warmup: int = 64, T: int = 20, seed: int
     sigma0, sigma1, anneal = 0.2, 0.01, 100_000
     t0 = time.perf_counter()
     for step in range(steps):
-        actor.eval()
+        learner.actor.eval()
         with torch.no_grad():
             if step < warmup:
                 a = torch.rand(action_dim) * 2 - 1
             else:
                 sigma = sigma0 + (sigma1 - sigma0) * min(1.0, step / anneal)
-                a = (actor(s.unsqueeze(0))[0] + sigma * torch.randn(action_dim)).clamp(-1, 1)
+                a = (learner.actor(s.unsqueeze(0))[0] + sigma * torch.randn(action_dim)).clamp(-1, 1)
         s2, r, done = env.step(a)
         S[ptr], A[ptr], R[ptr], S2[ptr] = s, a, r, s2
         ptr, size = (ptr + 1) % capacity, min(size + 1, capacity)
         s = env.reset() if done else s2
         if step >= warmup and size >= batch:
             idx = torch.randint(0, size, (batch,))
-            sb, ab, rb, s2b = S[idx], A[idx], R[idx], S2[idx]
-            actor.train()
-            critic.train()
-            with torch.no_grad():  # truncation only (never terminated): always bootstrap
-                y = rb + gamma * critic_t(s2b, actor_t(s2b))
-            loss_c = (critic(sb, ab) - y).pow(2).mean()
-            opt_c.zero_grad()
-            loss_c.backward()
-            opt_c.step()
-            loss_a = -critic(sb, actor(sb)).mean()
-            opt_a.zero_grad()
-            loss_a.backward()
-            opt_a.step()
-            soft_update(actor_t, actor, tau)
-            soft_update(critic_t, critic, tau)
+            learner.update(S[idx], A[idx], R[idx], S2[idx])
             updates += 1
     seconds = time.perf_counter() - t0
     return {"steps": steps, "updates": updates, "seconds": seconds, "env_steps_per_s": steps / seconds,
             "updates_per_s": updates / seconds}
+
+
+def update_floor(obs_dim: int, action_dim: int, *, batch: int, hidden: int, gamma: float, adam: str = "default",
+                 updates: int = 200, warmup: int = 10, seed: int = 0) -> float:
+    """Milliseconds per DDPG update of the bare maths (forward, backward, Adam, soft update) on random data of the
+    given sizes: no env, no replay, no logging -- the floor any training loop with these networks pays per
+    update on this machine."""
+    gen = torch.Generator().manual_seed(seed)
+    torch.manual_seed(seed)
+    learner = Learner(obs_dim, action_dim, hidden=hidden, gamma=gamma, adam=adam)
+    sb, s2b = torch.randn(batch, obs_dim, generator=gen), torch.randn(batch, obs_dim, generator=gen)
+    ab, rb = 2 * torch.rand(batch, action_dim, generator=gen) - 1, torch.randn(batch, 1, generator=gen)
+    for _ in range(warmup):
+        learner.update(sb, ab, rb, s2b)
+    t0 = time.perf_counter()
+    for _ in range(updates):
+        learner.update(sb, ab, rb, s2b)
+    return (time.perf_counter() - t0) / updates * 1e3
 
 
 def main(argv: list[str] | None = None) -> dict:
