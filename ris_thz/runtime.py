@@ -1,5 +1,12 @@
 """Process-level runtime settings (a utility: no ris_thz imports).
 
+:func:`serial_lapack` -- the batched small-matrix solves of the precoders (K x K Gram inverses, M x M WMMSE
+systems, the max-min power systems) with one intra-op thread. With two, MKL threads each 32 x 32 LAPACK call
+and spends its time synchronising: ``torch.linalg.inv`` of 64 complex 32 x 32 matrices took 6 ms on one thread and
+0.5-1 s on two on this 2-core machine with other jobs running (README "Speed"); that inverse is in every step of
+the K = 32 env (RZF). One thread computes each matrix on its own, so the numbers equal a one-thread run's (they
+differ from a multi-thread MKL run's in the last digits).
+
 :func:`reuse_large_allocations` -- glibc serves every allocation above its mmap threshold (at most 32 MiB by
 default) with a fresh ``mmap`` and returns it with ``munmap`` when freed, so a tensor of that size made every
 step costs one page fault per 4 KiB page, every step. The batched env's flat observation is such a tensor
@@ -16,7 +23,12 @@ from __future__ import annotations
 
 import ctypes
 import ctypes.util
+import functools
 import os
+from collections.abc import Callable
+from typing import TypeVar
+
+import torch
 
 M_TRIM_THRESHOLD = -1  # glibc malloc.h
 M_MMAP_THRESHOLD = -3
@@ -51,3 +63,31 @@ def reuse_large_allocations(threshold_bytes: int = MMAP_THRESHOLD_BYTES) -> bool
     if ok:
         _applied = threshold_bytes
     return ok
+
+
+
+_F = TypeVar("_F", bound=Callable)
+
+
+def serial_lapack(fn: _F) -> _F:
+    """``fn`` run with one torch intra-op thread (restored afterwards; a no-op when there is one already). For the
+    batched LAPACK calls on small matrices, where threading inside each call costs more than it gains."""
+
+    @functools.wraps(fn)
+    def call(*args, **kwargs):
+        threads = torch.get_num_threads()
+        if threads == 1:
+            return fn(*args, **kwargs)
+        torch.set_num_threads(1)
+        try:
+            return fn(*args, **kwargs)
+        finally:
+            torch.set_num_threads(threads)
+
+    return call  # type: ignore[return-value]
+
+
+# the precoders' batched small-matrix LAPACK calls (beamforming.linear / wmmse / maxmin / wideband)
+small_inv = serial_lapack(torch.linalg.inv)
+small_solve = serial_lapack(torch.linalg.solve)
+small_eigvals = serial_lapack(torch.linalg.eigvals)

@@ -62,3 +62,30 @@ def test_applied_by_large_envs_only_once_opt_out_and_same_numbers():
     assert on[2:4] == ["True", "True"]  # in effect, and calls after the first say so too (idempotent)
     assert off[:2] == ["False", "False"]  # RIS_THZ_MALLOPT=0: glibc defaults kept
     assert on[-1] == off[-1]  # an allocator setting: the same numbers bit for bit
+
+
+def test_serial_lapack_one_thread_numbers_and_restores_the_thread_count():
+    """The precoders' small solves run on one intra-op thread: the result equals a one-thread run's bit for bit,
+    the caller's thread count is restored (also when the call raises), and at one thread it is the plain call."""
+    import torch
+
+    from ris_thz.runtime import serial_lapack, small_inv, small_solve
+
+    before = torch.get_num_threads()
+    gen = torch.Generator().manual_seed(0)
+    h = torch.randn(16, 6, 4, dtype=torch.complex64, generator=gen)
+    gram = h @ h.mH + 0.1 * torch.eye(6)
+    try:
+        torch.set_num_threads(1)
+        ref_inv, ref_solve = torch.linalg.inv(gram), torch.linalg.solve(gram, h)
+        torch.set_num_threads(2)
+        assert torch.equal(small_inv(gram), ref_inv) and torch.equal(small_solve(gram, h), ref_solve)
+        assert torch.get_num_threads() == 2
+        seen = []
+        serial_lapack(lambda: seen.append(torch.get_num_threads()))()
+        assert seen == [1] and torch.get_num_threads() == 2
+        with pytest.raises(RuntimeError):
+            small_inv(torch.zeros(2, 3))  # not square
+        assert torch.get_num_threads() == 2
+    finally:
+        torch.set_num_threads(before)

@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import torch
 
+from ..runtime import small_inv
 from ..system import normalize_power, per_sample
 
 Tensor = torch.Tensor
@@ -30,7 +31,7 @@ def zf_directions(h_eff: Tensor) -> Tensor:
     """Pseudo-inverse directions H^H (H H^H)^{-1} [B, M, K]: h_k^T f_j = delta_kj (needs K <= M)."""
     _require_zf_feasible(h_eff, "zf")
     gram = h_eff @ h_eff.mH
-    return h_eff.mH @ torch.linalg.inv(gram)
+    return h_eff.mH @ small_inv(gram)
 
 
 def zf(h_eff: Tensor, power: Tensor | float) -> Tensor:
@@ -93,4 +94,4 @@ def rzf(h_eff: Tensor, power: Tensor | float, noise_power: Tensor | float) -> Te
     alpha = (K * noise / P).reshape(-1, 1, 1) if (P.ndim or noise.ndim) else K * noise / P
     eye = torch.eye(K, dtype=h_eff.dtype, device=h_eff.device)
     gram = h_eff @ h_eff.mH + alpha * eye
-    return normalize_power(h_eff.mH @ torch.linalg.inv(gram), power)
+    return normalize_power(h_eff.mH @ small_inv(gram), power)

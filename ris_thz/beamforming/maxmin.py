@@ -19,6 +19,8 @@ from __future__ import annotations
 
 import torch
 
+from ..runtime import small_eigvals, small_solve
+
 Tensor = torch.Tensor
 
 
@@ -51,7 +53,7 @@ def uplink_maxmin_powers(h_eff: Tensor, power, noise_power, max_iters: int = 200
     it = 0
     for it in range(1, max_iters + 1):
         S = uplink_covariance(h_eff, q, noise_power)
-        X = torch.linalg.solve(S, h_eff.mH)  # S^{-1} a_k, [B, M, K]
+        X = small_solve(S, h_eff.mH)  # S^{-1} a_k, [B, M, K]
         x = (h_eff.transpose(-2, -1) * X).sum(-2).real.clamp_min(torch.finfo(real).tiny)  # a_k^H S^-1 a_k
         q_new = (1.0 - q * x) / x
         q_new = q_new.clamp_min(0.0)
@@ -65,7 +67,7 @@ def uplink_maxmin_powers(h_eff: Tensor, power, noise_power, max_iters: int = 200
 
 def mmse_directions(h_eff: Tensor, q: Tensor, noise_power) -> Tensor:
     """Unit-norm MMSE filters v_k ∝ S^{-1} conj(h_k): [B, M, K] (step 2)."""
-    V = torch.linalg.solve(uplink_covariance(h_eff, q, noise_power), h_eff.mH)
+    V = small_solve(uplink_covariance(h_eff, q, noise_power), h_eff.mH)
     return V / V.norm(dim=-2, keepdim=True).clamp_min(torch.finfo(h_eff.real.dtype).tiny)
 
 
@@ -80,7 +82,7 @@ def balanced_sinr(G: Tensor, power, noise_power) -> Tensor:
     top = torch.cat([O / D.unsqueeze(-1), (s2 / D).unsqueeze(-1)], dim=-1)  # [B, K, K+1]
     bottom = top.sum(-2, keepdim=True) / P.unsqueeze(-1)  # 1^T [...] / P
     ext = torch.cat([top, bottom], dim=-2)  # [B, K+1, K+1]
-    lam = torch.linalg.eigvals(ext).real.max(-1).values
+    lam = small_eigvals(ext).real.max(-1).values
     return (1.0 / lam).to(G.dtype)
 
 
@@ -92,7 +94,7 @@ def downlink_powers(G: Tensor, gamma: Tensor, noise_power) -> Tensor:
     s2 = _col(noise_power, Gd)
     system = torch.diag_embed(D / gamma.double().unsqueeze(-1)) - O
     rhs = s2.expand(Gd.shape[0], Gd.shape[1])
-    return torch.linalg.solve(system, rhs).clamp_min(0.0).to(G.dtype)
+    return small_solve(system, rhs).clamp_min(0.0).to(G.dtype)
 
 
 def maxmin_precoder(h_eff: Tensor, power, noise_power, max_iters: int = 200, tol: float = 1e-6):

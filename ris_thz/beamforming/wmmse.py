@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import torch
 
+from ..runtime import small_solve
 from ..system import normalize_power, per_sample, sum_rate
 from .linear import closed_form_precoder, rzf
 
@@ -54,7 +55,7 @@ def wmmse_precoder_step(h_eff: Tensor, u: Tensor, omega: Tensor, power, noise_po
     Q = (A * c.unsqueeze(-2).to(A.dtype)) @ A.mH
     eye = torch.eye(M, dtype=A.dtype, device=A.device)
     rhs = A * (a.to(A.dtype) * u).unsqueeze(-2)
-    F = torch.linalg.solve(Q + reg.unsqueeze(-1).to(A.dtype) * eye, rhs)
+    F = small_solve(Q + reg.unsqueeze(-1).to(A.dtype) * eye, rhs)
     return normalize_power(F, power)
 
 
