@@ -38,16 +38,17 @@ class _Cfg:
 
 
 def steps_per_second(M: int, K: int, N: int, I: int, B: int, observation: str = "full",
-                     budget_s: float = 1.5, layout: str = "blocks") -> tuple[float, int]:
+                     budget_s: float = 1.5, layout: str = "blocks", device: str = "cpu") -> tuple[float, int]:
     cfg = _Cfg(
         scenario=ScenarioConfig(kind="iid", num_hops=I, users=K, antennas=M, ris_elements=N),
         env=EnvConfig(episode_steps=10_000, init="random", observation=observation, norm_samples=64,
                       layout=layout),
+        device=device,
     )
-    env = make_env(cfg, batch_size=B)
+    env = make_env(cfg, batch_size=B, device=device)
     gen = torch.Generator().manual_seed(0)
     shape = env.action_spec.shape
-    actions = [2 * torch.rand(shape, generator=gen) - 1 for _ in range(8)]
+    actions = [(2 * torch.rand(shape, generator=gen) - 1).to(device) for _ in range(8)]
     td = env.reset()
     with torch.no_grad():
         for i in range(3):  # warm-up
@@ -56,6 +57,8 @@ def steps_per_second(M: int, K: int, N: int, I: int, B: int, observation: str = 
         while time.perf_counter() - t0 < budget_s:
             td = env.step_and_maybe_reset(td.set("action", actions[n % 8]))[1]
             n += 1
+        if str(device).startswith("cuda"):
+            torch.cuda.synchronize()  # the queued kernels belong to the timed steps
         dt = time.perf_counter() - t0
     return n * B / dt, td["observation"].shape[-1]
 

@@ -54,3 +54,16 @@ def test_loop_and_floor_run():
     assert out["updates"] == 6 and out["env_steps_per_s"] > 0
     ms = update_floor(6, 2, batch=4, hidden=16, gamma=0.9, updates=3, warmup=1)
     assert 0 < ms < 1e4
+
+
+def test_gpu_script_runs_every_table_on_cpu_at_tiny_sizes(capsys):
+    """``make bench-gpu`` has never had a GPU here: its four tables run end to end on the cpu at tiny sizes, and
+    without a GPU the cuda form says so and returns nothing."""
+    from benchmarks import gpu
+
+    rows = gpu.main(["--device", "cpu", "--quick"])
+    assert {r["table"] for r in rows} == {"env", "ao", "train", "learner"}
+    assert all(r.get("env_steps_per_s", 1) > 0 and r.get("ms_per_channel", 1) > 0 for r in rows)
+    assert next(r for r in rows if r["table"] == "train")["updates_per_s"] > 0
+    if not torch.cuda.is_available():
+        assert gpu.main([]) == [] and "no CUDA GPU" in capsys.readouterr().out
