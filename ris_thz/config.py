@@ -329,7 +329,6 @@ def _check_knobs(c: _Checks, *, train: bool) -> None:
     c.number("rician_k", lo=0, inf=True)
     c.number("distance", lo=0, lo_open=True)
     c.number("subcarriers", lo=1, integer=True)
-    _check_wideband_apps(c)
     _check_ris_hardware_knobs(c)
     lr = c.number("lr", lo=0, lo_open=True)
     if train and lr is not None and lr > 1:
@@ -338,17 +337,75 @@ def _check_knobs(c: _Checks, *, train: bool) -> None:
     _check_csi(c)
 
 
-def _check_wideband_apps(c: _Checks) -> None:
-    """Issue 13: wideband channels (``subcarriers`` > 1) are scored by ris_thz.beamforming.wideband (frequency-flat
-    RIS phases over the band) and the fig_wideband experiment; the env, the learners and the evaluate schemes do
-    not tie the phases across subcarriers yet, so train / evaluate refuse them instead of scoring a
-    frequency-selective RIS."""
-    for path in ("subcarriers", "scenario.subcarriers"):
+WIDEBAND_SOLVER_OPTIONS = {  # evaluate's solver_options per wideband scheme (ris_thz.evaluation.wideband)
+    "wb_center": ("precoder", "wmmse_iters"), "wb_ttd": ("wmmse_iters",),
+    "wb_wideband": ("precoder", "wideband_iters", "wmmse_iters", "extra_starts"), "random": ("tries", "precoder"),
+}
+
+
+def _wideband_subcarriers(c: _Checks) -> int:
+    """S of the composed config (``scenario.subcarriers``, else the short key), 1 when absent."""
+    for path in ("scenario.subcarriers", "subcarriers"):
         value = c.value(path)
-        if isinstance(value, int) and not isinstance(value, bool) and value > 1:
-            raise ValueError(f"{c.key(path)}: must be 1 in train / evaluate (wideband runs in +experiment=fig_wideband "
-                             f"and ris_thz.beamforming.wideband.solve_wideband; the env and the schemes are "
-                             f"narrowband), got {value!r}")
+        if isinstance(value, int) and not isinstance(value, bool):
+            return value
+    return 1
+
+
+def _check_wideband_apps(c: _Checks, *, train: bool, policy_schemes: tuple[str, ...] = ()) -> bool:
+    """Issue 13: what train / evaluate support with wideband channels (``subcarriers`` S > 1); returns whether
+    the config is wideband. Train: an agent in ``env.action_mode=phases`` (``agent=sumrate`` with any network,
+    ``agent=ddpg`` / ``td3``) on the wideband env (:class:`ris_thz.envs.RISEnv`: random init, full observation,
+    no residual, perfect CSI), evaluated beside the wideband schemes. Evaluate: the schemes of
+    :data:`ris_thz.beamforming.wideband.WIDEBAND_SCHEMES` and the trained policy, perfect CSI. Anything else is
+    refused with one line naming the key and the allowed values."""
+    from .beamforming.wideband import WIDEBAND_SCHEMES
+
+    S = _wideband_subcarriers(c)
+    if S <= 1:
+        return False
+    key = "subcarriers" if c.value("subcarriers") == S else c.key("scenario.subcarriers")
+    if c.value("scenario.kind") == "iid":
+        raise ValueError(f"{key}: subcarriers > 1 needs a geometric scenario (scenario.kind=geometric), got "
+                         "scenario.kind='iid'")
+    nmse = c.value("csi.nmse")
+    if isinstance(nmse, (int, float)) and nmse > 0:
+        raise ValueError(f"{c.key('csi.nmse')}: with {key}={S} (wideband) only perfect CSI (0) is supported, "
+                         f"got {nmse!r}")
+    allowed = list(WIDEBAND_SCHEMES) + list(policy_schemes)
+    path = "eval_schemes" if train else "schemes"
+    schemes = c.value(path)
+    bad = [x for x in (schemes if isinstance(schemes, list) else []) if x not in allowed]
+    if bad and not train:
+        raise ValueError(f"{path}: {bad} have no wideband meaning with {key}={S}; use a subset of {allowed}")
+    if not train:
+        for scheme, options in (c.value("solver_options") or {}).items():
+            accepted = WIDEBAND_SOLVER_OPTIONS.get(scheme)
+            if scheme == "ao":  # the centre AO of the designs
+                from .beamforming.base import solver_options as options_of
+
+                accepted = tuple(options_of("ao"))
+            if accepted is None:
+                raise ValueError(f"solver_options.{scheme}: no options with {key}={S}; accepted: "
+                                 f"{sorted(WIDEBAND_SOLVER_OPTIONS) + ['ao']}")
+            unknown = sorted(set(options or {}) - set(accepted))
+            if unknown:
+                raise ValueError(f"solver_options.{scheme}: unknown option(s) {unknown}; accepted: {sorted(accepted)}")
+        return True
+    env_keys = agent_env_keys(c.cfg)
+    if env_keys["action_mode"] != "phases":
+        raise ValueError(f"env.action_mode: with {key}={S} (wideband) only env.action_mode=phases is supported "
+                         f"(e.g. agent=sumrate or agent=ddpg), got {env_keys['action_mode']!r}")
+    init = c.value("init")
+    init = c.value("env.init") if init in (None, _ABSENT) else init
+    for env_key, value, ok in (("env.init", init, "random"), ("env.observation", c.value("env.observation"), "full"),
+                               ("env.residual", c.value("env.residual"), False)):
+        if value is not _ABSENT and value != ok:
+            raise ValueError(f"{env_key}: with {key}={S} (wideband) only {env_key}={str(ok).lower()} is supported, "
+                             f"got {value!r}")
+    if bad:  # the held-out summary skips them (summary.json's skipped_schemes says why)
+        c.warn(path, f"{bad} have no wideband meaning with {key}={S} and are skipped; wideband schemes: {allowed}")
+    return True
 
 
 def _check_csi(c: _Checks) -> None:
@@ -445,7 +502,8 @@ def validate_train_config(cfg: DictConfig) -> None:
     c.number("env.residual_scale", lo=0, lo_open=True)
     _check_agent(c)
     _check_network(c)
-    _check_schemes(c, "eval_schemes")
+    if not _check_wideband_apps(c, train=True):
+        _check_schemes(c, "eval_schemes")
 
 
 def _check_agent(c: _Checks) -> None:
@@ -509,6 +567,10 @@ def validate_evaluate_config(cfg: DictConfig, policy_schemes: tuple[str, ...] = 
     for d in distances if isinstance(distances, list) else []:
         if isinstance(d, bool) or not isinstance(d, (int, float)) or not math.isfinite(d) or d <= 0:
             raise ValueError(f"distances: every distance must be a finite number > 0 (m), got {d!r}")
+    if _check_wideband_apps(c, train=False, policy_schemes=policy_schemes):
+        if not c.value("schemes"):
+            raise ValueError("schemes: give at least one scheme, e.g. schemes=[zf_wf,wb_center]")
+        return
     schemes = _check_schemes(c, "schemes", extra=policy_schemes)
     if not schemes:
         raise ValueError("schemes: give at least one scheme, e.g. schemes=[zf_no_ris,ao]")

@@ -11,6 +11,12 @@ Writes ``results.csv`` (one row per scheme x channel x distance) and ``summary.j
 mean / std / 95 % CI of sum rate and throughput, mean solve time) into the run dir, and prints a table.
 ``ddpg`` (or ``policy``) is the trained policy of ``checkpoint=`` (any agent), labelled ``<algorithm>_heldout``.
 
+Wideband (``subcarriers=S`` > 1, issue 13): the held-out set is the S-subcarrier band of
+:func:`ris_thz.evaluation.wideband.wideband_heldout`; every ``sum_rate`` is the band rate (1 / S) sum_s C_s of a
+frequency-flat RIS and the schemes are ``zf_wf`` (theta = 1), ``wb_center`` / ``wb_wideband`` / ``wb_ttd``
+(:func:`ris_thz.beamforming.wideband.solve_wideband`), ``random`` (``solver_options.random.tries``, default 200)
+and the policy (its action in the wideband env); summary.json says ``"wideband": {"subcarriers": S, ...}``.
+
 Every input is checked before anything is written (:func:`ris_thz.config.validate_evaluate_config`, and the
 checkpoint is read with ``torch.load(weights_only=True)``); errors are one line ``error: <key>: ...``, exit code 2.
 """
@@ -27,6 +33,7 @@ from omegaconf import DictConfig, OmegaConf
 from .channel import tx_power_w
 from .channel.config import as_scenario_config
 from .channel.csi import csi_label, estimate_or_none
+from .channel.wideband import realisations_of
 from .config import CONF_DIR, known_keys, resolve_device, validate_evaluate_config
 from .evaluation import format_table, heldout_channels, run_schemes, scheme_rows, summarize, write_results_csv
 from .rundir import clean_errors, hydra_cli, hydra_run_dir, prepare_run_dir, write_json_atomic
@@ -47,6 +54,9 @@ def evaluate(cfg: DictConfig, out_dir: str | Path) -> dict:
     rows: list[dict] = []
     for d in list(cfg.distances) or [base.distance_m]:
         scenario = as_scenario_config(base, distance_m=float(d))
+        if int(scenario.subcarriers) > 1:  # wideband: band rates of the wideband schemes (module doc)
+            rows += wideband_rows(cfg, scenario, float(d), device, classical, solver_options)
+            continue
         channels = heldout_channels(scenario, cfg.num_channels, cfg.seed, device)
         # imperfect CSI: one estimate of the set (its own seeded stream) that every scheme and the policy design on
         estimates = estimate_or_none(channels, cfg.csi, cfg.seed)
@@ -58,12 +68,35 @@ def evaluate(cfg: DictConfig, out_dir: str | Path) -> dict:
                                 csi=cfg.csi)
     summary = summarize(rows)
     write_results_csv(out / "results.csv", rows)
+    extra = {}
+    if int(base.subcarriers) > 1:
+        extra["wideband"] = {"subcarriers": int(base.subcarriers), "rate": WIDEBAND_RATE}
     write_json_atomic(out / "summary.json", {"summary": summary, "num_channels": cfg.num_channels,
                                              "seed": cfg.seed, "scenario": dataclasses.asdict(base),
-                                             "csi": csi_label(cfg.csi)})
+                                             "csi": csi_label(cfg.csi), **extra})
     print(format_table(summary))
+    if extra:
+        print(f"wideband: {base.subcarriers} subcarriers; every sum rate is the {WIDEBAND_RATE}")
     print(f"\nresults: {out / 'results.csv'}\nsummary: {out / 'summary.json'}")
     return {"summary": summary, "rows": rows, "out_dir": str(out)}
+
+
+WIDEBAND_RATE = ("band mean (1/S) sum_s C_s in bit/s/Hz over the OFDM subcarriers, frequency-flat RIS; "
+                 "throughput = bandwidth x band mean")
+
+
+def wideband_rows(cfg: DictConfig, scenario, distance_m: float, device, classical: list[str],
+                  solver_options: dict) -> list[dict]:
+    """Rows of the wideband schemes and the policy at one distance (perfect CSI; band rates)."""
+    from .evaluation.wideband import run_wideband_schemes, wideband_heldout
+
+    band, centre = wideband_heldout(scenario, cfg.num_channels, cfg.seed, device)
+    rows = run_wideband_schemes(band, centre, classical, power=tx_power_w(scenario),
+                                bandwidth_hz=scenario.bandwidth_hz, seed=cfg.seed, distance_m=distance_m,
+                                solver_options=solver_options)
+    if any(s in POLICY_SCHEMES for s in cfg.schemes):
+        rows += policy_rows(cfg.checkpoint, band, scenario.bandwidth_hz, distance_m)
+    return rows
 
 
 def policy_rows(checkpoint: str | None, channels, bandwidth_hz: float, distance_m: float, *, estimates=None,
@@ -76,7 +109,7 @@ def policy_rows(checkpoint: str | None, channels, bandwidth_hz: float, distance_
     t0 = time.perf_counter()
     rate, _, _ = evaluate_policy(checkpoint, channels, refine_steps=None, device=channels.device,
                                  estimates=estimates)
-    ms = 1e3 * (time.perf_counter() - t0) / channels.batch_size
+    ms = 1e3 * (time.perf_counter() - t0) / realisations_of(channels)
     return scheme_rows(f"{algorithm}_heldout", rate, bandwidth_hz=bandwidth_hz, solve_time_ms=ms,
                        distance_m=distance_m, csi=csi)
 

@@ -21,3 +21,4 @@ fused_features: true       # one-pass observation builder (false: ComplexSplit -
 dtype: float32
 reward_baseline: none        # none (r = C) | theta_one (r = C - C(theta = 1, closed-form F): advantage over theta = 1)
 observe_prev_action: true    # F^(t-1), Phi^(t-1) in the state (paper); false: channel-only state (bandit, gamma = 0)
+wideband_observation: center  # subcarriers > 1 only: center (s = S // 2) | edges (first, centre, last) | all

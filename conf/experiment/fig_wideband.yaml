@@ -17,7 +17,7 @@ figure:
   name: fig_wideband
   kind: wideband
   paper_ref: "beyond the paper (issue 13): the 12 GHz narrowband assumption"
-  title: "Wideband THz: flat RIS at f_c vs wideband AO vs TTD RIS vs per-subcarrier phases (I=1, K=4, M=8)"
+  title: "Wideband THz: flat RIS at f_c vs wideband AO vs TTD RIS vs per-subcarrier phases vs learned GNN (I=1, K=4, M=8)"
   num_channels: 3
   threshold_gbps: 1.0
   solver_options:
@@ -36,7 +36,14 @@ figure:
   notes:
     - "OFDM convention: P_t / S per subcarrier against sigma^2 / S (thermal noise of B / S): the SINRs of P_t against sigma^2, so a flat channel gives the narrowband rate for any S; rate = mean over subcarriers, throughput = bandwidth x rate"
     - "delay spread 0 (one NLoS tap): the NLoS part is flat up to its LoS delay, so the losses here are beam squint of the LoS geometry; scenario.delay_spread_s adds frequency-selective NLoS taps"
-    - "no learned-policy curve: the env and learners are narrowband (train / evaluate refuse subcarriers > 1)"
+    - "learned policy (ends panels): the critic-free GNN (agent=sumrate) trained on the wideband reward (band rate of its frequency-flat phases, OFDM wmmse3 precoders per subcarrier) at 12 GHz and 10 m, observing the centre subcarrier; its single action (one forward pass) on every point's channels"
+  policy:                       # method=policy curves: trained at ref_bandwidth_ghz / ref_distance, S = wideband.subcarriers
+    overrides: [agent=sumrate, network=gnn, env.normalization=none]
+    scales:
+      smoke: [num_envs=4, budget.episodes=1, budget.episode_steps=2, network.hidden=16, network.refine_steps=0,
+              network.user_chains=0]
+      quick: [num_envs=32, budget.episodes=1, budget.episode_steps=25]
+      paper: [num_envs=64, budget.episodes=3, budget.episode_steps=100]
   panels:
     - label: "chain (paper_aperture), N_i=128"
       overrides: [scenario=paper_aperture, ris_elements=128, "figure.wideband.distances=[5.0,10.0,20.0,40.0]"]
@@ -48,11 +55,17 @@ figure:
         - {label: "per-subcarrier phases (bound)", method: per_subcarrier}
     - label: "ends, RIS tilted 20 deg, N_i=64"
       overrides: [scenario=paper_aperture, scenario.placement=ends, scenario.ris_tilt_deg=20.0, ris_elements=64]
-      curves: *designs
+      curves: &learned
+        - {label: "flat RIS, AO at f_c (narrowband design)", method: center}
+        - {label: "flat RIS, AO at f_c, one shared precoder", method: center_shared}
+        - {label: "flat RIS, wideband AO", method: wideband}
+        - {label: "TTD RIS (centre design, squint-free)", method: ttd}
+        - {label: "per-subcarrier phases (bound)", method: per_subcarrier}
+        - {label: "learned GNN on the band rate, single action", method: policy}
     - label: "ends, RIS tilted 20 deg, N_i=128"
       overrides: [scenario=paper_aperture, scenario.placement=ends, scenario.ris_tilt_deg=20.0, ris_elements=128,
                   "figure.wideband.ris_elements=[4,16,64]"]
-      curves: *designs
+      curves: *learned
   scales:
     smoke: [figure.num_channels=2, figure.wideband.subcarriers=4, "figure.wideband.bandwidths_ghz=[1.0,12.0,24.0]",
             figure.wideband.wideband_iters=3, figure.wideband.wmmse_iters=10]
@@ -63,4 +76,4 @@ figure:
 hydra:
   sweeper:
     params:
-      figure.part: range(0,15)
+      figure.part: range(0,17)

@@ -25,6 +25,14 @@ features (concatenated over users; fixed K).
 
 The modules read the raw channel keys ``("channels", "H_i" | "g" | "w" | "noise_power")`` of an env built
 with ``env.keep_state=true`` and write ``"action"`` [B, D_a] in the env's layout (``env.layout``).
+
+Wideband (issue 13, ``scenario.subcarriers`` S > 1): the network sees the subcarriers of
+``env.wideband_observation`` and is trained on the band rate (the env's reward). ``center``: the features,
+heads and alignment steps above on the channels of subcarrier S // 2, unchanged. ``edges`` / ``all`` (S_obs
+observed subcarriers, a subcarrier axis in the channel keys): a user's input is its features stacked over the
+S_obs subcarriers (D = S_obs (2 M sum_i N_i + 2 M)); the beam head and each refinement step align to the sum over
+the observed subcarriers, theta_i <- sum_s sum_k a_k conj(G_{k,s}^(i) v_{k,s}) / rms_{k,s} (one frequency-flat
+profile that is coherent over the band); ``user_chains`` / ``chain_rates`` run on the centre subcarrier.
 """
 
 from __future__ import annotations
@@ -39,7 +47,7 @@ from ..envs import unwrap
 from .config import GNNConfig
 from ..envs.layout import complex_to_features
 from ..beamforming.alignment import chain_sum_rates, hop_user_factor, user_alignment
-from ..system import cascaded_channel, feasible_phases
+from ..system import cascaded_channel, feasible_phases, tie_phases
 
 Tensor = torch.Tensor
 
@@ -107,14 +115,19 @@ def user_factors(H: list[Tensor], g: Tensor, phases: list[Tensor] | None = None)
 class _Features(nn.Module):
     """SNR-scaled, fitted-scale user features [B, K, D] (+ the complex factors the beam head needs)."""
 
-    def __init__(self, num_hops: int, power: float):
+    def __init__(self, num_hops: int, power: float, observed: int = 1):
         super().__init__()
         self.I, self.power = int(num_hops), float(power)
+        self.observed = int(observed)  # wideband: subcarriers on the channel keys' axis 1 (1 = no axis)
         self.register_buffer("scale", torch.ones(num_hops + 1))  # one scalar per hop factor + one for w
         self.register_buffer("fitted", torch.zeros((), dtype=torch.bool))
 
     def forward(self, td) -> tuple[Tensor, list[Tensor]]:
         H, g, w, noise = read_channels(td, self.I)
+        S_obs = self.observed
+        if S_obs > 1:  # [B, S_obs, ...] -> rows b S_obs + s (the layout of ris_thz.system.tie_phases)
+            H, g, w = [h.flatten(0, 1) for h in H], g.flatten(0, 1), w.flatten(0, 1)
+            noise = noise.repeat_interleave(S_obs, 0)
         snr = (self.power / noise.to(w.real.dtype)).sqrt().reshape(-1, 1, 1)  # [B, 1, 1]
         G = [f * snr.unsqueeze(-1).to(f.dtype) for f in user_factors(H, g)] if self.I else []
         wn = w * snr.to(w.dtype)
@@ -126,6 +139,13 @@ class _Features(nn.Module):
                 self.fitted.fill_(True)
         s = self.scale.to(w.real.dtype)
         Gs = [f * s[i] for i, f in enumerate(G)]
+        if S_obs > 1:  # a user's features stacked over the observed subcarriers; G_i as [B, S_obs, K, N_i, M]
+            Gs = [f.reshape(-1, S_obs, *f.shape[1:]) for f in Gs]
+            K = w.shape[1]
+            parts = [torch.view_as_real(f).transpose(1, 2).reshape(f.shape[0], K, -1) for f in Gs]
+            wr = (wn * s[-1]).reshape(-1, S_obs, *wn.shape[1:])
+            parts.append(torch.view_as_real(wr).transpose(1, 2).reshape(wr.shape[0], K, -1))
+            return torch.cat(parts, -1).float(), Gs
         B, K = w.shape[:2]
         parts = [torch.view_as_real(f).reshape(B, K, -1) for f in Gs]
         parts.append(torch.view_as_real(wn * s[-1]).reshape(B, K, -1))
@@ -156,16 +176,19 @@ class GNNPolicy(nn.Module):
 
     hardware = None  # RISHardware of the env (make_gnn_actor sets it): the refinement aligns to realised phases
 
-    def __init__(self, M: int, Ns: list[int], *, power: float, full: bool, layout: str, cfg: GNNConfig):
+    def __init__(self, M: int, Ns: list[int], *, power: float, full: bool, layout: str, cfg: GNNConfig,
+                 observed: int = 1, centre: int = 0):
         super().__init__()
         self.M, self.Ns, self.I, self.full, self.layout, self.cfg = M, list(Ns), len(Ns), bool(full), layout, cfg
         act, h, ln = _ACT[cfg.activation], int(cfg.hidden), bool(cfg.layer_norm)
-        self.features = _Features(self.I, power)
+        self.observed, self.centre = int(observed), int(centre)  # wideband: S_obs and the centre's position
+        self.features = _Features(self.I, power, self.observed)
         self.user_chains = int(cfg.user_chains)
         if self.user_chains and not int(cfg.refine_steps):
             raise ValueError("gnn config user_chains: needs refine_steps >= 1 (the chains are mixed by the selection)")
         self.chain_rates = bool(cfg.chain_rates)
-        in_dim = 2 * M * sum(self.Ns) + 2 * M + (1 if self.user_chains else 0) + (1 if self.chain_rates else 0)
+        in_dim = (self.observed * (2 * M * sum(self.Ns) + 2 * M) + (1 if self.user_chains else 0)
+                  + (1 if self.chain_rates else 0))
         self.encode = _mlp(in_dim, h, act, ln)
         self.user_msg = nn.ModuleList(_mlp(h, h, act, False) for _ in range(cfg.layers))
         self.user_upd = nn.ModuleList(_mlp((2 + self.I) * h, h, act, ln) for _ in range(cfg.layers))
@@ -191,15 +214,24 @@ class GNNPolicy(nn.Module):
 
     def forward(self, td) -> Tensor:
         x_in, G = self.features(td)
+        S_obs = self.observed
         if self.refine_steps or self.user_chains:
             H, g, w, noise = read_channels(td, self.I)
             snr = (self.features.power / noise.to(w.real.dtype)).sqrt().reshape(-1, 1, 1).to(w.dtype)
+            if S_obs > 1:  # snr [B, 1, 1, 1] against [B, S_obs, K, .]
+                snr = snr.unsqueeze(1)
             g, w = g * snr, w * snr  # h_eff in units of sigma_n / sqrt(P_t): O(1) entries
+            if S_obs > 1:  # the chains on the centre subcarrier; refinement on all observed rows (b S_obs + s)
+                c = self.centre
+                Hc, gc, wc = [h[:, c] for h in H], g[:, c], w[:, c]
+                H, g, w = [h.flatten(0, 1) for h in H], g.flatten(0, 1), w.flatten(0, 1)
+            else:
+                Hc, gc, wc = H, g, w
         if self.user_chains:
-            chain_theta, chain_gain = user_alignment(H, g, w, self.user_chains, hardware=self.hardware)
+            chain_theta, chain_gain = user_alignment(Hc, gc, wc, self.user_chains, hardware=self.hardware)
             x_in = torch.cat([x_in, torch.log1p(chain_gain).unsqueeze(-1).to(x_in.dtype)], -1)
         if self.chain_rates:
-            chain_rate = torch.log1p(chain_sum_rates(H, g, w, chain_theta))  # [B, K]
+            chain_rate = torch.log1p(chain_sum_rates(Hc, gc, wc, chain_theta))  # [B, K]
             x_in = torch.cat([x_in, chain_rate.unsqueeze(-1).to(x_in.dtype)], -1)
         x = self.encode(x_in)  # [B, K, h]
         K = x.shape[-2]
@@ -222,7 +254,11 @@ class GNNPolicy(nn.Module):
                 theta = theta + _complex_out(self.lin_heads[i](r[i]))
             if self.beam_heads is not None:
                 out = self.beam_heads[i](x)
-                theta = theta + _beam_phases(G[i], _complex_out(out[..., :-1]), out[..., -1])
+                if S_obs > 1:  # the same beams on every observed subcarrier, aligned to their sum
+                    theta = theta + _beam_phases(G[i], _complex_out(out[..., :-1]).unsqueeze(1),
+                                                 out[..., -1].unsqueeze(1)).sum(1)
+                else:
+                    theta = theta + _beam_phases(G[i], _complex_out(out[..., :-1]), out[..., -1])
             thetas.append(theta)
         if self.refine_steps:
             score = self.select(x).squeeze(-1)
@@ -237,17 +273,24 @@ class GNNPolicy(nn.Module):
         return torch.cat(parts, -1)
 
     def _refine(self, H, g, w, thetas, score):
-        """Unrolled alignment steps (``refine_steps``, see :class:`GNNConfig`)."""
+        """Unrolled alignment steps (``refine_steps``, see :class:`GNNConfig`); wideband with S_obs observed
+        subcarriers (H, g, w as rows b S_obs + s): each step aligns to the sum over those rows (module doc)."""
+        S_obs = self.observed
         a = torch.softmax(score, -1)
+        a_rows = a if S_obs == 1 else a.repeat_interleave(S_obs, 0)
+        tied = (lambda th: th) if S_obs == 1 else (lambda th: [tie_phases(t, S_obs) for t in th])  # noqa: E731
         # b-bit / practical RIS (issue 12): each step aligns to the phases the RIS realises, gradients pass the
         # quantiser straight through (ideal hardware: the unit-modulus projection, unchanged)
         theta = [feasible_phases(t.to(w.dtype), self.hardware, True) for t in thetas]
         keep = nn.functional.softplus(self.keep)
         for s in range(self.refine_steps):
             for i in range(self.I):
-                Gi = hop_user_factor(H, g, theta, i)  # [B, K, N_i, M] at the current other-hop phases
-                h = cascaded_channel(H, g, w, theta)  # [B, K, M]
-                new = _beam_phases_weighted(Gi, h.conj(), a)
+                rows = tied(theta)
+                Gi = hop_user_factor(H, g, rows, i)  # [B, K, N_i, M] at the current other-hop phases
+                h = cascaded_channel(H, g, w, rows)  # [B, K, M]
+                new = _beam_phases_weighted(Gi, h.conj(), a_rows)
+                if S_obs > 1:
+                    new = new.reshape(-1, S_obs, new.shape[-1]).sum(1)
                 theta[i] = feasible_phases(new + keep[s].to(new.real.dtype) * theta[i], self.hardware, True)
         return theta
 
@@ -255,12 +298,13 @@ class GNNPolicy(nn.Module):
 class FlatMLPPolicy(nn.Module):
     """Non-equivariant baseline: the same user features concatenated over the K users -> MLP -> action."""
 
-    def __init__(self, M: int, K: int, Ns: list[int], *, power: float, full: bool, layout: str, cfg: GNNConfig):
+    def __init__(self, M: int, K: int, Ns: list[int], *, power: float, full: bool, layout: str, cfg: GNNConfig,
+                 observed: int = 1, centre: int = 0):
         super().__init__()
         self.M, self.K, self.Ns, self.full, self.layout = M, K, list(Ns), bool(full), layout
         act, h = _ACT[cfg.activation], int(cfg.hidden)
-        self.features = _Features(len(Ns), power)
-        dims = [K * (2 * M * sum(self.Ns) + 2 * M)] + [h] * int(cfg.layers)
+        self.features = _Features(len(Ns), power, observed)
+        dims = [K * int(observed) * (2 * M * sum(self.Ns) + 2 * M)] + [h] * int(cfg.layers)
         body: list[nn.Module] = []
         for a, b in zip(dims[:-1], dims[1:]):
             body += [nn.Linear(a, b), act()] + ([nn.LayerNorm(b)] if cfg.layer_norm else [])
@@ -288,7 +332,10 @@ def make_gnn_actor(env, cfg=None) -> TensorDictModule:
     cfg = _as_config(cfg)
     if base.I == 0:
         raise ValueError("make_gnn_actor: needs at least one RIS (scenario.num_hops >= 1)")
-    kw = dict(power=base.power, full=base.full, layout=base.cfg.layout, cfg=cfg)
+    # wideband (issue 13): the observed subcarriers on the channel keys' axis 1, and the centre's position there
+    observed = len(base.obs_subcarriers) if getattr(base, "obs_axis", False) else 1
+    centre = base.obs_subcarriers.index(base.S // 2) if observed > 1 else 0
+    kw = dict(power=base.power, full=base.full, layout=base.cfg.layout, cfg=cfg, observed=observed, centre=centre)
     if cfg.arch == "gnn":
         net = GNNPolicy(base.M, list(base.Ns), **kw)
         net.hardware = getattr(base, "ris_hardware", None)  # the RIS elements (issue 12), not a parameter

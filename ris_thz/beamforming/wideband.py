@@ -18,6 +18,12 @@ Designs (:func:`solve_wideband`):
   centre design's phases unwrapped around the geometric delays of ``meta["ris_path_delays_s"]``
   (:func:`unwrap_to_delays`) and scaled to every subcarrier (:func:`ris_thz.system.true_time_delay_phases`):
   the squint-free bound of the centre design.
+
+RIS hardware (issue 12, ``Channels.ris_hardware``: b-bit phases, practical amplitude): every design's profile is
+scored as the RIS realises it, :func:`ris_thz.system.feasible_phases` of each subcarrier row's phases
+(:func:`band_phases`; a tied profile is quantised once, a TTD profile per subcarrier). The centre AO designs for
+that hardware itself (``solve("ao")`` on ``centre``, which carries it); the wideband AO's phase block is the
+continuous element step, its result quantised for scoring.
 """
 
 from __future__ import annotations
@@ -28,8 +34,10 @@ import torch
 
 from ..channel.container import Channels
 from ..channel.random import make_generator
+from ..channel.wideband import subcarriers_of
 from ..system import (
     cascaded_channel,
+    feasible_phases,
     hop_factors,
     normalize_power,
     subcarrier_mean,
@@ -45,6 +53,11 @@ from .wmmse import mmse_receivers_and_weights, wmmse, wmmse_precoder_step
 Tensor = torch.Tensor
 DESIGNS = ("center", "wideband", "per_subcarrier")
 PRECODERS = ("ofdm", "shared")
+# The evaluation's wideband scheme names (ris_thz.evaluation.wideband, the evaluate app, train's eval_schemes): the
+# designs below by name, beside zf_wf (theta = 1, frequency-flat as it stands) and random search over flat profiles.
+SCHEME_DESIGNS = {"wb_center": dict(design="center"), "wb_wideband": dict(design="wideband"),
+                  "wb_ttd": dict(design="center", ris_ttd=True)}
+WIDEBAND_SCHEMES = ("zf_wf", *SCHEME_DESIGNS, "random")
 
 
 def _blocks(h: Tensor, F: Tensor) -> tuple[Tensor, Tensor, Tensor]:
@@ -183,22 +196,25 @@ def unwrap_to_delays(theta: Tensor, path_delays_s: Tensor, carrier_hz: float) ->
 def band_phases(theta: list[Tensor], channels: Channels, ris_ttd: bool = False) -> list[Tensor]:
     """Phases per row [B * S, N_i] of a wideband Channels: ``theta`` (I x [B, N_i]) tied over the subcarriers,
     or (``ris_ttd``) realised by true time delays (:func:`unwrap_to_delays`, then
-    :func:`ris_thz.system.true_time_delay_phases`)."""
-    S = int(channels.meta.get("subcarriers", 1))
+    :func:`ris_thz.system.true_time_delay_phases`); with non-ideal ``channels.ris_hardware`` the realised
+    coefficients (:func:`ris_thz.system.feasible_phases`; ideal: unchanged, bit for bit)."""
+    S = subcarriers_of(channels)
+    hw = channels.ris_hardware
     if not ris_ttd:
-        return [tie_phases(t, S) for t in theta]
+        return [tie_phases(feasible_phases(t, hw) if not hw.is_ideal else t, S) for t in theta]
     if "ris_path_delays_s" not in channels.meta:
         raise ValueError("ris_ttd: needs geometric wideband channels (meta['ris_path_delays_s']; kind=geometric)")
     f_c = float(channels.meta["carrier_hz"])
     ratio = torch.tensor(channels.meta["frequencies_hz"], dtype=torch.float64) / f_c
-    return [true_time_delay_phases(unwrap_to_delays(t, tau, f_c), ratio).to(t.dtype)
+    rows = [true_time_delay_phases(unwrap_to_delays(t, tau, f_c), ratio).to(t.dtype)
             for t, tau in zip(theta, channels.meta["ris_path_delays_s"])]
+    return rows if hw.is_ideal else [feasible_phases(r, hw) for r in rows]
 
 
 def band_rate(channels: Channels, phases_rows: list[Tensor], F_rows: Tensor) -> tuple[Tensor, Tensor]:
     """(band rate [B], per-subcarrier sum rate [B, S]) in bit/s/Hz of (F_rows, phases_rows) on the original
     wideband channels (eq. sys_6 per subcarrier, then the mean; throughput = bandwidth x band rate)."""
-    S = int(channels.meta.get("subcarriers", 1))
+    S = subcarriers_of(channels)
     h = cascaded_channel(channels.H, channels.g, channels.w, phases_rows)
     rows = sum_rate(h, F_rows, channels.noise_tensor())
     return subcarrier_mean(rows, S), rows.view(-1, S)
@@ -245,7 +261,7 @@ def solve_wideband(
     if ris_ttd and design != "center":
         raise ValueError("ris_ttd: true-time-delay phases are defined for design=center (the squint-free bound), "
                          f"got design={design!r}")
-    S = int(band.meta.get("subcarriers", 1))
+    S = subcarriers_of(band)
     if design == "per_subcarrier":  # a frequency-selective RIS: narrowband AO on every subcarrier row
         bf = solve("ao", band, power=power, seed=seed, **(ao_options or {}))
         return {"rate": subcarrier_mean(bf.sum_rate, S), "per_subcarrier": bf.sum_rate.view(-1, S),

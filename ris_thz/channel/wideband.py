@@ -56,6 +56,7 @@ from .geometry import Layout, draw_user_positions, link_geometry, scenario_layou
 from .multiray import draw_scatterers, multiray_nlos
 from .pathloss import noise_power_w
 from .random import draw_device, real_dtype
+from .ris_hardware import hardware_from_scenario
 
 Tensor = torch.Tensor
 
@@ -261,6 +262,7 @@ def sample_wideband(cfg, batch_size: int, *, generator=None, device=None) -> tup
     centre = Channels([h[centre_rows] for h in both.H], both.g[centre_rows], both.w[centre_rows], both.noise_power,
                       dict(meta, subcarriers=1, frequencies_hz=meta["frequencies_hz"][S:],
                            kappa_per_m=meta["kappa_per_m"][S:]))
+    band.ris_hardware = centre.ris_hardware = hardware_from_scenario(cfg)  # the RIS elements of both (issue 12)
     return band, centre
 
 
@@ -274,3 +276,8 @@ def sample_wideband_channels(cfg, batch_size: int, *, generator=None, device=Non
 def subcarriers_of(channels: Channels) -> int:
     """S of a (possibly wideband) Channels: ``meta["subcarriers"]``, 1 when absent (narrowband)."""
     return int(channels.meta.get("subcarriers", 1))
+
+
+def realisations_of(channels: Channels) -> int:
+    """B, the channel realisations of a (possibly wideband: B S rows) Channels."""
+    return channels.batch_size // subcarriers_of(channels)

@@ -81,6 +81,7 @@ def make_base_env(scenario=None, env_cfg: EnvConfig | None = None, *, batch_size
         from ..channel.ris_hardware import hardware_from_scenario
 
         source.ris_hardware = hardware_from_scenario(scenario)  # b-bit phases / practical amplitude (issue 12)
+        source.subcarriers = int(scenario.subcarriers)  # wideband OFDM (issue 13): each draw holds n S rows
         cdtype, bw = getattr(torch, scenario.dtype), scenario.bandwidth_hz
     return RISEnv(source, env_cfg, batch_size=batch_size, bandwidth_hz=bw, seed=seed, device=device,
                   channel_dtype=cdtype, csi=csi)

@@ -40,6 +40,21 @@ key                            shape                   meaning
 "reward"                       [B, 1]                  C - lambda d_t
 "done"/"terminated"/"truncated" [B, 1]                 truncated at t = T, never terminated
 =============================  ======================  ==============================================
+
+Wideband OFDM (issue 13, ``scenario.subcarriers`` S > 1, geometric scenarios, ``env.action_mode=phases``): the
+served channels are the folded wideband :class:`~ris_thz.channel.Channels` of :mod:`ris_thz.channel.wideband`
+(B S rows, row b S + s); the action is one set of RIS phases per env b, realised by the RIS hardware
+(:func:`ris_thz.system.feasible_phases`) and tied over its S rows (:func:`ris_thz.system.tie_phases`: a
+frequency-flat RIS); the precoder is ``env.phases_precoder`` on every subcarrier row (OFDM); the reward is the
+band rate R = (1 / S) sum_s C_s (:func:`ris_thz.system.subcarrier_mean`, the formula of
+:func:`ris_thz.beamforming.wideband.band_rate`), ``sum_rate`` = R, ``user_rates`` [B, K] the band means of R_k
+and ``throughput`` = bandwidth x R. The state shows the subcarriers ``env.wideband_observation`` picks
+(:func:`observed_subcarriers`): ``center`` keeps every key's shape above (the channels of subcarrier S // 2);
+``edges`` / ``all`` give ``("channels", "H_i" | "g" | "w")`` and ``("prev_action", "F")`` a subcarrier axis,
+e.g. ("channels", "H_i") [B, S_obs, N_i, N_{i-1}, 2] (``noise_power`` stays [B]: sigma^2 of the whole band);
+``prev_action`` theta_i is [B, N_i, 2] (one RIS profile). ``channels()`` returns the B S served rows.
+Unsupported with S > 1 (ValueError): ``action_mode=full``, ``init`` other than random, ``observation=cascaded``,
+``residual``, imperfect CSI.
 """
 
 from __future__ import annotations
@@ -58,10 +73,12 @@ from ..channel import Channels
 from ..channel.csi import CSI_SEED_OFFSET, as_csi_config, estimate_channels
 from ..channel.random import real_dtype
 from ..channel.ris_hardware import IDEAL
-from ..system import cascaded_channel, feasible_phases, hop_factors, normalize_power, throughput_bps, user_rates
+from ..channel.wideband import subcarriers_of
+from ..system import (cascaded_channel, feasible_phases, hop_factors, normalize_power, random_phases, subcarrier_mean,
+                      throughput_bps, tie_phases, user_rates)
 from .config import EnvConfig, resolve_auto
 from .layout import features_to_complex
-from .solvers import initial_action, precoder_for_phases
+from .solvers import initial_action, precoder_for_phases, random_precoder
 
 Tensor = torch.Tensor
 
@@ -76,6 +93,7 @@ class ScenarioSource:
         self.antennas, self.users, self.ris_elements = antennas, users, list(ris_elements)
         self.can_sample = True
         self.ris_hardware = IDEAL  # the factory sets the scenario's (issue 12)
+        self.subcarriers = 1  # S of a wideband scenario (issue 13): each draw holds n S rows; the factory sets it
 
     def draw(self, env_ids: Tensor, generator: torch.Generator) -> Channels:
         return self.sample(int(env_ids.numel()), generator)
@@ -83,7 +101,8 @@ class ScenarioSource:
 
 class PoolSource:
     """A fixed channel set (``online``): env b serves pool[b], pool[b + B], ... at its successive resets
-    (modulo the pool size P). With P = B, env b always serves channel b (fixed evaluation channels)."""
+    (modulo the pool size P). With P = B, env b always serves channel b (fixed evaluation channels).
+    A wideband pool (``meta["subcarriers"]`` S > 1, P S rows) serves realisation p as its rows p S .. p S + S - 1."""
 
     def __init__(self, channels: Channels, power: float, batch_size: int, estimates: Channels | None = None):
         self.pool, self.power = channels, float(power)
@@ -91,26 +110,45 @@ class PoolSource:
         self.antennas, self.users = channels.num_antennas, channels.num_users
         self.ris_elements = channels.ris_elements
         self.ris_hardware = channels.ris_hardware  # issue 12
+        self.subcarriers = subcarriers_of(channels)  # issue 13: rows p S + s
         self.batch_size = batch_size
         self.can_sample = False
         self.cursor = torch.arange(batch_size, device=channels.device)
 
     def draw(self, env_ids: Tensor, generator: torch.Generator) -> Channels:
         env_ids = env_ids.to(self.cursor.device)
-        idx = self.cursor[env_ids] % self.pool.batch_size
+        S = self.subcarriers
+        idx = self.cursor[env_ids] % (self.pool.batch_size // S)
         self.cursor[env_ids] += self.batch_size
         self.last_index = idx
-        return self.pool[idx]
+        return self.pool[idx] if S == 1 else self.pool[subcarrier_rows(idx, S)]
 
     def rewind(self) -> None:
         self.cursor = torch.arange(self.batch_size, device=self.cursor.device)
 
 
+def subcarrier_rows(env_ids: Tensor, subcarriers: int) -> Tensor:
+    """The rows b S + s, s = 0 .. S - 1, of realisations ``env_ids`` [n] in a folded wideband Channels: [n S]."""
+    S = int(subcarriers)
+    return (env_ids.reshape(-1, 1) * S + torch.arange(S, device=env_ids.device)).reshape(-1)
+
+
+def observed_subcarriers(subcarriers: int, mode: str) -> list[int]:
+    """Subcarrier indices the state shows (``env.wideband_observation``): ``center`` [S // 2]; ``edges``
+    [0, S // 2, S - 1] (duplicates dropped); ``all`` [0 .. S - 1]. S = 1: [0]."""
+    S = int(subcarriers)
+    if mode == "all":
+        return list(range(S))
+    if mode == "edges":
+        return sorted({0, S // 2, S - 1})
+    return [S // 2]
+
+
 def validate_env_config(cfg: EnvConfig, *, antennas: int, users: int, num_hops: int,
-                        can_sample: bool = True) -> None:
+                        can_sample: bool = True, subcarriers: int = 1, csi_nmse: float = 0.0) -> None:
     """Reject impossible combinations with a message that names the keys."""
     from .config import (ACTION_MODES, CHANNEL_PROCESSES, DTYPES, INITS, LAYOUTS, NORMALIZATIONS,
-                         OBSERVATIONS, PHASES_PRECODERS, REWARD_BASELINES)
+                         OBSERVATIONS, PHASES_PRECODERS, REWARD_BASELINES, WIDEBAND_OBSERVATIONS)
 
     for key, value, allowed in (
         ("action_mode", cfg.action_mode, ACTION_MODES), ("phases_precoder", cfg.phases_precoder, PHASES_PRECODERS),
@@ -118,6 +156,7 @@ def validate_env_config(cfg: EnvConfig, *, antennas: int, users: int, num_hops: 
         ("normalization", cfg.normalization, NORMALIZATIONS), ("observation", cfg.observation, OBSERVATIONS),
         ("layout", cfg.layout, LAYOUTS), ("dtype", cfg.dtype, DTYPES),
         ("reward_baseline", cfg.reward_baseline, REWARD_BASELINES),
+        ("wideband_observation", cfg.wideband_observation, WIDEBAND_OBSERVATIONS),
     ):
         if value not in allowed and not (key == "phases_precoder" and unrolled_iterations(value) is not None):
             raise ValueError(f"env.{key}: expected one of {list(allowed)}, got {value!r}")
@@ -148,6 +187,18 @@ def validate_env_config(cfg: EnvConfig, *, antennas: int, users: int, num_hops: 
     if cfg.channel_process == "gauss_markov" and not can_sample:
         raise ValueError("env.channel_process=gauss_markov needs a channel sampler (a scenario); a fixed "
                          "channel pool (online mode) only supports env.channel_process=static")
+    if int(subcarriers) > 1:  # wideband OFDM (issue 13): the phases-mode env only
+        for key, value, allowed in (("action_mode", cfg.action_mode, "phases"), ("init", cfg.init, "random"),
+                                    ("observation", cfg.observation, "full")):
+            if value != allowed:
+                raise ValueError(f"env.{key}: with subcarriers={subcarriers} (wideband) only env.{key}={allowed} "
+                                 f"is supported, got {value!r}")
+        if cfg.residual:
+            raise ValueError(f"env.residual: with subcarriers={subcarriers} (wideband) only env.residual=false "
+                             "is supported")
+        if csi_nmse > 0:
+            raise ValueError(f"csi_nmse: with subcarriers={subcarriers} (wideband) only perfect CSI (csi_nmse=0) is "
+                             f"supported by the env, got {csi_nmse:g}")
     if cfg.norm_samples < 2 and cfg.normalization == "observation_norm":
         raise ValueError(f"env.norm_samples: must be >= 2 for env.normalization=observation_norm, "
                          f"got {cfg.norm_samples}")
@@ -175,7 +226,9 @@ class RISEnv(EnvBase):
                  seed: int | None = 0, device=None, channel_dtype: torch.dtype = torch.complex64, csi=None):
         M, K, Ns = source.antennas, source.users, list(source.ris_elements)
         cfg = resolve_auto(cfg, users=K, antennas=M)
-        validate_env_config(cfg, antennas=M, users=K, num_hops=len(Ns), can_sample=source.can_sample)
+        S = int(getattr(source, "subcarriers", 1))
+        validate_env_config(cfg, antennas=M, users=K, num_hops=len(Ns), can_sample=source.can_sample,
+                            subcarriers=S, csi_nmse=float(as_csi_config(csi).nmse))
         super().__init__(device=device, batch_size=torch.Size([int(batch_size)]))
         self.cfg, self.source = cfg, source
         self.M, self.K, self.Ns, self.I = M, K, Ns, len(Ns)
@@ -187,6 +240,11 @@ class RISEnv(EnvBase):
         self.full = cfg.action_mode == "full"
         self.action_dim = (2 * M * K if self.full else 0) + 2 * sum(Ns)
         self.ris_hardware = getattr(source, "ris_hardware", IDEAL)  # what the RIS realises (issue 12)
+        self.S = S  # subcarriers (issue 13): the served channels hold B S rows, row b S + s
+        self.obs_subcarriers = observed_subcarriers(S, cfg.wideband_observation) if S > 1 else [0]
+        # more than one observed subcarrier: a subcarrier axis after the batch axis in the observed keys
+        self.obs_axis = len(self.obs_subcarriers) > 1
+        self._meta: dict = {}
         self._rng = torch.Generator(device=self.device)
         self.csi = as_csi_config(csi)
         self._csi_rng = torch.Generator(device=self.device)  # the estimation error's own stream
@@ -202,11 +260,12 @@ class RISEnv(EnvBase):
         def u(*shape, dtype=None):
             return Unbounded(shape=(B, *shape), dtype=dtype or self.rdtype, device=dev)
 
-        chans = {f"H_{i + 1}": u(n, prev, 2) for i, (n, prev) in enumerate(zip(Ns, [M] + Ns[:-1]))}
+        sub = (len(self.obs_subcarriers),) if self.obs_axis else ()  # wideband: observed subcarriers' axis
+        chans = {f"H_{i + 1}": u(*sub, n, prev, 2) for i, (n, prev) in enumerate(zip(Ns, [M] + Ns[:-1]))}
         if self.I:
-            chans["g"] = u(K, Ns[-1], 2)
-        chans.update(w=u(K, M, 2), noise_power=u())
-        prev = {"F": u(M, K, 2)}
+            chans["g"] = u(*sub, K, Ns[-1], 2)
+        chans.update(w=u(*sub, K, M, 2), noise_power=u())
+        prev = {"F": u(*sub, M, K, 2)}
         prev.update({f"theta_{i + 1}": u(n, 2) for i, n in enumerate(Ns)})
         obs = {
             "channels": Composite(chans, shape=(B,), device=dev),
@@ -256,6 +315,8 @@ class RISEnv(EnvBase):
                 h: tuple | None = None, precoder: str | None = None,
                 straight_through: bool = False) -> tuple[Tensor, list[Tensor], Tensor]:
         """Feasible (F, [theta_i], h_eff) of a raw action for the current channels (or ``h`` = (H, g, w, noise));
+        wideband (S > 1): theta_i [B, N_i] (one profile per env), F [B S, M, K] and h_eff [B S, K, M] per
+        subcarrier row (:meth:`band_rates` turns them into the band rate);
         ``precoder`` replaces ``env.phases_precoder`` in phases mode (a learner's differentiable choice);
         ``straight_through``: b-bit phases pass gradients by the straight-through estimator (the values are
         the realised ones either way, :func:`ris_thz.system.feasible_phases`)."""
@@ -268,7 +329,8 @@ class RISEnv(EnvBase):
             if F_raw is not None:
                 F_raw = F_prev / self.power ** 0.5 + a * F_raw
         theta = [feasible_phases(t, self.ris_hardware, straight_through) for t in theta_raw]
-        h_eff = cascaded_channel(H, g, w, theta)
+        # wideband: one (realised) profile per env on all its S subcarrier rows (a frequency-flat RIS)
+        h_eff = cascaded_channel(H, g, w, self._band_phases(theta))
         if self.full:
             F = self._feasible_precoder(F_raw)
         else:  # imperfect CSI: the precoder is designed on the estimate, h_eff (the score) is the truth's
@@ -277,9 +339,15 @@ class RISEnv(EnvBase):
             F = precoder_for_phases(precoder or self.cfg.phases_precoder, h_design, self.power, noise, self._rng)
         return F, theta, h_eff
 
+    def band_rates(self, h_eff: Tensor, F: Tensor, noise: Tensor | None = None) -> Tensor:
+        """User rates [B, K] (bit/s/Hz) of a feasible action: R_k = log2(1 + rho_k) (eq. sys_6); wideband, the
+        mean over each env's S subcarrier rows, (1 / S) sum_s R_{k,s} (:func:`ris_thz.system.subcarrier_mean`),
+        so that ``.sum(-1)`` is the band rate of :func:`ris_thz.beamforming.wideband.band_rate`."""
+        return subcarrier_mean(user_rates(h_eff, F, self._noise if noise is None else noise), self.S)
+
     def baseline_rate(self, channels: Channels, estimate: Channels | None = None) -> Tensor:
         """C_0 [n] of ``env.reward_baseline=theta_one``: theta = 1 with the closed-form precoder (designed on
-        ``estimate`` under imperfect CSI, scored on ``channels``)."""
+        ``estimate`` under imperfect CSI, scored on ``channels``); wideband: the band rate over the S rows."""
         ones = [torch.ones(channels.batch_size, n, dtype=self.cdtype, device=self.device) for n in self.Ns]
         if not self.ris_hardware.is_ideal:  # theta = 1 as the RIS realises it (practical amplitude beta(0))
             ones = [feasible_phases(t, self.ris_hardware) for t in ones]
@@ -288,7 +356,7 @@ class RISEnv(EnvBase):
         h0_design = h0 if estimate is None else cascaded_channel(list(estimate.H), estimate.g, estimate.w, ones)
         # phases_precoder is concrete here (resolve_auto): zf_wf for K <= M, else rzf, unless set explicitly
         F0 = precoder_for_phases(self.cfg.phases_precoder, h0_design, self.power, noise, self._rng)
-        return user_rates(h0, F0, noise).sum(-1).to(self.rdtype)
+        return subcarrier_mean(user_rates(h0, F0, noise).sum(-1), self.S).to(self.rdtype)
 
     # ---- observation -------------------------------------------------------------------------------------
     def _output(self, rates: Tensor, change: Tensor, h_eff: Tensor) -> TensorDict:
@@ -296,11 +364,12 @@ class RISEnv(EnvBase):
         B, dev = self.batch_size, self.device
         est = self._est  # imperfect CSI: the state holds what the BS knows (the estimate), never the truth
         obs_H, obs_g, obs_w = (self._H, self._g, self._w) if est is None else (est.H, est.g, est.w)
-        chans = {f"H_{i + 1}": vr(h) for i, h in enumerate(obs_H)}
+        pick = self._observed if self.S > 1 else (lambda x: x)  # wideband: the observed subcarriers' rows
+        chans = {f"H_{i + 1}": vr(pick(h)) for i, h in enumerate(obs_H)}
         if self.I:
-            chans["g"] = vr(obs_g)
-        chans.update(w=vr(obs_w), noise_power=self._noise)
-        prev = {"F": vr(self._F)}
+            chans["g"] = vr(pick(obs_g))
+        chans.update(w=vr(pick(obs_w)), noise_power=self._noise if self.S == 1 else self._noise[::self.S])
+        prev = {"F": vr(pick(self._F))}
         prev.update({f"theta_{i + 1}": vr(t) for i, t in enumerate(self._theta)})
         sr = rates.sum(-1)
         out = {
@@ -321,6 +390,11 @@ class RISEnv(EnvBase):
             out["cascaded"] = TensorDict(casc, batch_size=B, device=dev)
         return TensorDict(out, batch_size=B, device=dev)
 
+    def _observed(self, x: Tensor) -> Tensor:
+        """Rows [B S, ...] -> the observed subcarriers [B, S_obs, ...], or [B, ...] for one (``center``)."""
+        x = x.reshape(-1, self.S, *x.shape[1:])[:, self.obs_subcarriers]
+        return x if self.obs_axis else x[:, 0]
+
     # ---- reset / step ------------------------------------------------------------------------------------
     def _reset(self, tensordict: TensorDictBase | None = None, **kwargs) -> TensorDictBase:
         B = self.batch_size[0]
@@ -332,10 +406,17 @@ class RISEnv(EnvBase):
         ids = torch.arange(B, device=self.device) if mask is None else mask.nonzero().squeeze(-1)
         new = self.source.draw(ids, self._rng).to(self.device, self.cdtype)
         est = self._estimate(new)  # None = perfect CSI
-        F0, theta0 = initial_action(self.cfg.init, new if est is None else est, self.power, self._rng)
+        if self.S == 1:
+            F0, theta0 = initial_action(self.cfg.init, new if est is None else est, self.power, self._rng)
+        else:  # wideband (env.init=random): one random profile per env, a random precoder per subcarrier row
+            theta0 = random_phases(ids.numel(), self.Ns, generator=self._rng, device=self.device, dtype=self.cdtype)
+            F0 = random_precoder(new.batch_size, self.M, self.K, self.power, self._rng, self.device, self.cdtype)
         if not self.ris_hardware.is_ideal:  # the initial phases as the RIS realises them (issue 12)
             theta0 = [feasible_phases(t, self.ris_hardware) for t in theta0]
         base0 = self.baseline_rate(new, est) if self.cfg.reward_baseline != "none" else None
+        rows = ids if self.S == 1 else subcarrier_rows(ids, self.S)  # the channels' / precoders' rows
+        if self.S > 1:
+            self._meta = dict(new.meta)
         if mask is None:
             self._baseline = base0
             self._est = est
@@ -344,15 +425,15 @@ class RISEnv(EnvBase):
             self._F, self._theta = F0, list(theta0)
             self._t = torch.zeros(B, dtype=torch.long, device=self.device)
         else:  # partial reset: new tensors (views handed out earlier must not change)
-            def put(old: Tensor, part: Tensor) -> Tensor:
+            def put(old: Tensor, part: Tensor, where: Tensor = ids) -> Tensor:
                 out = old.clone()
-                out[ids] = part.to(old.dtype)
+                out[where] = part.to(old.dtype)
                 return out
 
-            self._H = [put(o, n) for o, n in zip(self._H, new.H)]
-            self._g, self._w = put(self._g, new.g), put(self._w, new.w)
-            self._noise = put(self._noise, new.noise_tensor())
-            self._F = put(self._F, F0)
+            self._H = [put(o, n, rows) for o, n in zip(self._H, new.H)]
+            self._g, self._w = put(self._g, new.g, rows), put(self._w, new.w, rows)
+            self._noise = put(self._noise, new.noise_tensor(), rows)
+            self._F = put(self._F, F0, rows)
             self._theta = [put(o, n) for o, n in zip(self._theta, theta0)]
             self._t = put(self._t, torch.zeros_like(ids))
             if base0 is not None:
@@ -361,8 +442,8 @@ class RISEnv(EnvBase):
                 self._est = dataclasses.replace(self._est, H=[put(o, n) for o, n in zip(self._est.H, est.H)],
                                                 g=put(self._est.g, est.g), w=put(self._est.w, est.w),
                                                 noise_power=self._noise)
-        h_eff = cascaded_channel(self._H, self._g, self._w, self._theta)
-        rates = user_rates(h_eff, self._F, self._noise)
+        h_eff = cascaded_channel(self._H, self._g, self._w, self._band_phases(self._theta))
+        rates = self.band_rates(h_eff, self._F)
         out = self._output(rates, torch.zeros(B, dtype=self.rdtype, device=self.device), h_eff)
         false = torch.zeros(B, 1, dtype=torch.bool, device=self.device)
         out.update({"done": false, "terminated": false.clone(), "truncated": false.clone()})
@@ -389,8 +470,8 @@ class RISEnv(EnvBase):
         action = self.check_action(tensordict.get("action"))
         F_prev, theta_prev = self._F, self._theta
         F, theta, h_eff = self.project(action, F_prev, theta_prev)
-        rates = user_rates(h_eff, F, self._noise)
-        change = (F - F_prev).abs().square().sum((-2, -1)) / self.power
+        rates = self.band_rates(h_eff, F)  # [B, K]; wideband: the band means over the S subcarriers
+        change = subcarrier_mean((F - F_prev).abs().square().sum((-2, -1)) / self.power, self.S)
         for t, tp, n in zip(theta, theta_prev, self.Ns):
             change = change + (t - tp).abs().square().sum(-1) / n
         reward = rates.sum(-1) - self.cfg.reward_penalty * change if self.cfg.reward_penalty else rates.sum(-1)
@@ -456,9 +537,14 @@ class RISEnv(EnvBase):
                 self.channels(), H=[move(t) for t in est[0]], g=move(est[1]), w=move(est[2]))
 
     # ---- helpers for tests / apps ------------------------------------------------------------------------
+    def _band_phases(self, theta: list[Tensor]) -> list[Tensor]:
+        """Per-row phases of per-env ``theta`` (wideband: :func:`ris_thz.system.tie_phases`; S = 1: ``theta``)."""
+        return theta if self.S == 1 else [tie_phases(t, self.S) for t in theta]
+
     def channels(self) -> Channels:
-        """The channels currently served (complex, [B])."""
+        """The channels currently served (complex, [B]; wideband: the B S rows, ``meta["subcarriers"]`` = S)."""
         return Channels(list(self._H), self._g if self.I else None, self._w, self._noise,
+                        meta=dict(self._meta, subcarriers=self.S) if self.S > 1 else {},
                         ris_hardware=self.ris_hardware)
 
     def estimated_channels(self) -> Channels:

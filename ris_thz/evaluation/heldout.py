@@ -20,11 +20,28 @@ MIN_SNR_DB = -70.0  # below: rates < 1e-7 bit/s/Hz (float32 resolution) and WMMS
 
 def heldout_channels(scenario: ScenarioConfig, num_channels: int, seed: int, device) -> Channels:
     """``num_channels`` seeded realisations: the same seed gives the same channels for every scheme and run.
-    A degenerate set (the received SNR below :data:`MIN_SNR_DB`) is refused by :func:`check_channel_range`."""
+    A degenerate set (the received SNR below :data:`MIN_SNR_DB`) is refused by :func:`check_channel_range`.
+    Wideband (``subcarriers`` > 1): the band of :func:`wideband_heldout` (B S rows), whose draws its carrier
+    channels share."""
+    if int(as_scenario_config(scenario).subcarriers) > 1:
+        return wideband_heldout(scenario, num_channels, seed, device)[0]
     channels = sample_channels(scenario, int(num_channels), generator=make_generator(int(seed), device),
                                device=device)
     check_channel_range(channels, scenario)
     return channels
+
+
+def wideband_heldout(scenario, num_channels: int, seed: int, device) -> tuple[Channels, Channels]:
+    """(band, centre): ``num_channels`` seeded wideband realisations (B S rows) and the same draws at f_c (B rows);
+    the same seed gives the same channels for every scheme and run (:func:`heldout_channels` returns this
+    ``band``)."""
+    from ..channel.wideband import sample_wideband
+
+    scenario = as_scenario_config(scenario)
+    band, centre = sample_wideband(scenario, int(num_channels), generator=make_generator(int(seed), device),
+                                   device=device)
+    check_channel_range(band, scenario)
+    return band, centre
 
 
 def check_channel_range(channels: Channels, scenario: ScenarioConfig) -> None:

@@ -46,7 +46,8 @@ class BestTracker:
 
     @torch.no_grad()
     def keep(self, rate: Tensor, F: Tensor | None = None, phases: list[Tensor] | None = None) -> None:
-        """Per env, keep (rate, F [B, M, K], phases) where ``rate`` [B] beats the best so far (strictly)."""
+        """Per env, keep (rate, F [B, M, K], phases) where ``rate`` [B] beats the best so far (strictly); a
+        wideband F may carry a subcarrier axis, [B, S, M, K] (the observed or all subcarriers' precoders)."""
         rate = rate.reshape(-1).to(torch.float64)
         better = rate > self.sum_rate
         if not bool(better.any()):
@@ -57,7 +58,7 @@ class BestTracker:
         if self.F is None:
             self.F, self.phases = F.clone(), [p.clone() for p in phases]
             return
-        self.F = torch.where(better.view(-1, 1, 1), F, self.F)
+        self.F = torch.where(better.view(-1, *([1] * (F.ndim - 1))), F, self.F)
         self.phases = [torch.where(better.view(-1, 1), p, q) for p, q in zip(phases, self.phases)]
 
     def state_dict(self) -> dict:

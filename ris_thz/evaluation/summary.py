@@ -73,20 +73,12 @@ def policy_summary(*, label: str, mode: str, channels: Channels, seed: int, powe
         rs, ms_rs = random_search(channels, tries, power=power, seed=seed + 1, precoder=precoder, estimates=estimates)
         rows += scheme_rows(f"random_search_{tries}", rs, bandwidth_hz=bandwidth_hz, solve_time_ms=ms_rs, csi=csi)
     rows += scheme_rows(label, policy_rate, bandwidth_hz=bandwidth_hz, solve_time_ms=policy_ms, csi=csi)
-    table = {s["scheme"]: {k: v for k, v in s.items() if k not in ("scheme", "distance_m")} for s in summarize(rows)}
-    classical = {k: v for k, v in table.items() if k != label and not k.startswith("random_search")}
+    table = scheme_table(rows)
     summary: dict[str, Any] = {"mode": mode, "label": label, "eval_channels": channels.batch_size, "eval_seed": seed,
                                "eval_refine_steps": int(refine_steps), "schemes": table, "skipped_schemes": skipped,
                                "csi": csi_label(csi)}
-    learned = table[label]["mean_sum_rate"]
-    if classical:
-        best_name = max(classical, key=lambda k: classical[k]["mean_sum_rate"])
-        summary["best_classical"] = best_name
-        summary["ratio_to_best_classical"] = learned / classical[best_name]["mean_sum_rate"]
-        summary["ratio_to"] = ratios(learned, classical)
-    searched = [k for k in table if k.startswith("random_search")]
-    if searched:
-        summary["ratio_to_random_search"] = learned / table[searched[0]]["mean_sum_rate"]
+    classical, comparison = learner_comparison(table, label)
+    summary.update(comparison)
     # The learned mapping itself: one deterministic action (no noise, no best-of-T), next to one uniform random
     # phase draw with the learner's precoder.
     entry: dict[str, Any] = {"mean_sum_rate": float(single_rate.double().mean())}
@@ -109,6 +101,39 @@ def policy_summary(*, label: str, mode: str, channels: Channels, seed: int, powe
     return summary
 
 
+def scheme_table(rows: list[dict]) -> dict[str, dict]:
+    """results.csv rows -> {scheme: its summary (mean sum rate, CI, ms ...)}, the summary's ``schemes``."""
+    return {s["scheme"]: {k: v for k, v in s.items() if k not in ("scheme", "distance_m")} for s in summarize(rows)}
+
+
+def learner_comparison(table: dict, label: str) -> tuple[dict, dict[str, Any]]:
+    """(the classical rows of ``table`` -- neither the learner ``label`` nor random search --, the summary entries
+    comparing the learner's mean rate with them: ``best_classical``, ``ratio_to_best_classical``, ``ratio_to``
+    and ``ratio_to_random_search``, where they exist)."""
+    classical = {k: v for k, v in table.items() if k != label and not k.startswith("random_search")}
+    out: dict[str, Any] = {}
+    learned = table[label]["mean_sum_rate"]
+    if classical:
+        best_name = max(classical, key=lambda k: classical[k]["mean_sum_rate"])
+        out["best_classical"] = best_name
+        out["ratio_to_best_classical"] = learned / classical[best_name]["mean_sum_rate"]
+        out["ratio_to"] = ratios(learned, classical)
+    searched = [k for k in table if k.startswith("random_search")]
+    if searched:
+        out["ratio_to_random_search"] = learned / table[searched[0]]["mean_sum_rate"]
+    return classical, out
+
+
+def theta_one_entry(table: dict, *, reference: str, rate: float, label: str, single: float) -> dict[str, Any]:
+    """The summary's ``theta_one``: every mean sum rate of ``table`` and the learner's single action as a ratio
+    to the theta = 1 reference ``rate`` (named ``reference``)."""
+    out: dict[str, Any] = {"reference": reference, "mean_sum_rate": rate}
+    if rate > 0:
+        out["ratio"] = {k: v["mean_sum_rate"] / rate for k, v in table.items()}
+        out["ratio"][f"{label} single action"] = single / rate
+    return out
+
+
 def theta_one_context(channels: Channels, table: dict, *, power: float, seed: int, label: str,
                       single: float, estimates: Channels | None = None) -> dict[str, Any]:
     """What the RIS adds on these channels: every mean sum rate as a ratio to the closed-form precoder with
@@ -122,11 +147,7 @@ def theta_one_context(channels: Channels, table: dict, *, power: float, seed: in
     else:
         ref = float(solve(name, channels, power=power, generator=make_generator(seed, channels.device),
                           phase_init="ones", design_channels=estimates).sum_rate.double().mean())
-    out = {"reference": f"{name} (theta=1)", "mean_sum_rate": ref}
-    if ref > 0:
-        out["ratio"] = {k: v["mean_sum_rate"] / ref for k, v in table.items()}
-        out["ratio"][f"{label} single action"] = single / ref
-    return out
+    return theta_one_entry(table, reference=f"{name} (theta=1)", rate=ref, label=label, single=single)
 
 
 def ratios(value: float, schemes: dict[str, dict]) -> dict[str, float]:
@@ -174,5 +195,8 @@ def format_summary(summary: dict, out: Path) -> str:
     if csi.get("csi_nmse"):
         lines.append(f"CSI: estimate with NMSE {csi['csi_nmse']:g} ({10 * math.log10(csi['csi_nmse']):.1f} dB), model "
                      f"{csi['csi_model']}: every scheme and the policy design on it, rates scored on the true channels")
+    wb = summary.get("wideband")
+    if wb:
+        lines.append(f"wideband: {wb['subcarriers']} subcarriers; every rate is the {wb['rate']}")
     lines.append(f"run dir: {out}")
     return "\n".join(lines)

@@ -403,7 +403,7 @@ def run_figure(name: str, scale: str, out_root: Path, cli_overrides: list[str] =
             rows = run_distance(base, cfg, out, bar, pbase)
         else:
             rows = run_training_curves(base, cfg, out, bar) if fig.kind != "wideband" else run_wideband_figure(
-                base, cfg, out, bar)
+                base, cfg, out, bar, pbase)
     wall = time.perf_counter() - t0
     suffix = "" if fig.part is None else f".part{fig.part}"
     write_csv(out / (CSV_NAMES[fig.kind] + suffix), CSV_FIELDS[fig.kind], rows)
@@ -416,12 +416,15 @@ def run_figure(name: str, scale: str, out_root: Path, cli_overrides: list[str] =
     return out
 
 
-def run_wideband_figure(base: list[str], cfg: DictConfig, out: Path, bar) -> list[dict]:
-    """``kind: wideband`` (issue 13): :func:`ris_thz.experiments.wideband.run_wideband`."""
+def run_wideband_figure(base: list[str], cfg: DictConfig, out: Path, bar, pbase: list[str] | None = None
+                        ) -> list[dict]:
+    """``kind: wideband`` (issue 13): :func:`ris_thz.experiments.wideband.run_wideband` (``method: policy`` curves
+    train from ``pbase`` with this module's policy helpers)."""
     from .wideband import run_wideband
 
     return run_wideband(base, cfg, out, bar, compose=compose, save_point_config=save_point_config,
-                        task_list=tasks(cfg.figure))
+                        task_list=tasks(cfg.figure), pbase=pbase,
+                        policy_helpers=(train_policy, policy_run_dir, policy_overrides))
 
 
 def plot_scenarios(base: list[str], cfg: DictConfig, out: Path) -> None:

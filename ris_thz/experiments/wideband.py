@@ -7,6 +7,13 @@ bandwidth and distance, one seeded wideband channel set (:func:`ris_thz.channel.
 same draws for every curve) is solved with :func:`ris_thz.beamforming.wideband.solve_wideband`; the centre AO is
 shared by the designs that start from it. Settings live in ``figure.wideband`` (``bandwidths_ghz``,
 ``subcarriers``, ``distances``, ``ref_distance``, ``ref_bandwidth_ghz``, ``ris_elements``).
+
+``method: policy`` curves (:data:`POLICY`): one held-out policy per (panel, curve), trained on the wideband reward
+(the env's band rate, :class:`ris_thz.envs.RISEnv` with ``subcarriers`` S) at the panel's setting, the reference
+bandwidth and distance, with ``figure.policy.overrides`` (the learner) and ``figure.policy.scales[scale]`` (its
+budget); its single deterministic action (one forward pass) is then scored on every bandwidth / distance point's
+channels, the same draws as the designs (points of the N_i sweep with another N_i than the policy's are skipped:
+a policy is built for one N_i). ``solve_time_ms`` is the evaluation's wall time per channel (env set-up included).
 """
 
 from __future__ import annotations
@@ -34,6 +41,7 @@ METHODS = {
 CSV_NAME = "wideband.csv"
 CSV_FIELDS = ["panel", "curve", "method", "sweep", "bandwidth_ghz", "ris_elements", "distance_m", "channel",
               "sum_rate", "throughput_gbps", "solve_time_ms"]
+POLICY = "policy"  # the learned curve's method (ris_thz.experiments.runner.POLICY)
 DEFAULTS = dict(bandwidths_ghz=[1.0, 3.0, 6.0, 12.0, 24.0], subcarriers=8, distances=[10.0, 100.0, 400.0, 1600.0],
                 ref_distance=10.0, ref_bandwidth_ghz=12.0, ris_elements=[], wideband_iters=10, wmmse_iters=30,
                 extra_starts=[])
@@ -57,7 +65,8 @@ def count_units(fig, task_list) -> int:
     runner: it imports this one)."""
     s = settings(fig)
     panels = {panel.label for _, panel, _ in task_list}
-    return len(panels) * (len(s["bandwidths_ghz"]) * len(s["distances"]) + len(s["ris_elements"]))  # estimate
+    policies = sum(curve.method == POLICY for _, _, curve in task_list)  # one training run each
+    return len(panels) * (len(s["bandwidths_ghz"]) * len(s["distances"]) + len(s["ris_elements"])) + policies
 
 
 def _points(s: dict) -> list[tuple[str, float, int | None, float]]:
@@ -68,9 +77,13 @@ def _points(s: dict) -> list[tuple[str, float, int | None, float]]:
     return pts
 
 
-def run_wideband(base: list[str], cfg, out: Path, bar, *, compose, save_point_config, task_list) -> list[dict]:
+def run_wideband(base: list[str], cfg, out: Path, bar, *, compose, save_point_config, task_list,
+                 pbase: list[str] | None = None, policy_helpers: tuple | None = None) -> list[dict]:
     """Solve every (panel, point, curve) of the figure; one CSV row per channel. ``compose``,
-    ``save_point_config`` and ``task_list`` (= ``tasks(fig)``) come from :mod:`.runner`, which imports this module."""
+    ``save_point_config`` and ``task_list`` (= ``tasks(fig)``) come from :mod:`.runner`, which imports this module;
+    ``pbase``: the overrides ``method: policy`` training runs start from (:func:`.runner.policy_base`; None ->
+    ``base``); ``policy_helpers``: the runner's (train_policy, policy_run_dir, policy_overrides), needed by
+    ``method: policy`` curves."""
     import time
 
     fig = cfg.figure
@@ -90,6 +103,16 @@ def run_wideband(base: list[str], cfg, out: Path, bar, *, compose, save_point_co
         save_point_config(out, panel, curves[0], pcfg)
         sc0 = as_scenario_config(pcfg.scenario)
         ps = settings(pcfg.figure)  # a panel may set its own figure.wideband.* (e.g. distances)
+        policy_dirs = {}  # curve label -> its trained run (one per policy curve, before the points)
+        for curve in curves:
+            if curve.method == POLICY:
+                bar.set_postfix_str(f"{panel.label[:30]} | {curve.label[:28]} | training")
+                if policy_helpers is None:
+                    raise ValueError("figure.panels.curves.method: policy curves need the runner's policy helpers "
+                                     "(run fig_wideband through python -m ris_thz.figures)")
+                policy_dirs[curve.label] = train_wideband_policy(base if pbase is None else pbase, cfg, out, panel,
+                                                                 curve, ps, compose, policy_helpers)
+                bar.update(1)
         for j, (sweep, bw, n_i, d) in enumerate(_points(ps)):
             sc = dataclasses.replace(sc0, bandwidth_hz=bw * 1e9, subcarriers=int(ps["subcarriers"]), distance_m=d,
                                      ris_elements=sc0.ris_elements if n_i is None else n_i,
@@ -101,9 +124,24 @@ def run_wideband(base: list[str], cfg, out: Path, bar, *, compose, save_point_co
             centre_bf = solve("ao", centre, power=power, seed=seed0, **ao_options)
             centre_ms = (time.perf_counter() - t0) * 1e3
             for curve in curves:
+                if curve.method == POLICY:
+                    if sc.ris_elements != sc0.ris_elements:
+                        continue  # the policy is built for the panel's N_i
+                    from ..training import evaluate_policy
+
+                    t0 = time.perf_counter()
+                    rate = evaluate_policy(policy_dirs[curve.label], band, refine_steps=1, noise_sigma=0.0)[0]
+                    ms = (time.perf_counter() - t0) * 1e3
+                    res = {"rate": rate}
+                    for b, r in enumerate(res["rate"].tolist()):
+                        rows.append({"panel": panel.label, "curve": curve.label, "method": curve.method,
+                                     "sweep": sweep, "bandwidth_ghz": bw, "ris_elements": sc.ris_elements,
+                                     "distance_m": d, "channel": b, "sum_rate": r, "throughput_gbps": r * bw,
+                                     "solve_time_ms": ms / len(res["rate"])})
+                    continue
                 if curve.method not in METHODS:
-                    raise ValueError(f"figure.panels.curves.method: expected one of {sorted(METHODS)} for "
-                                     f"fig_wideband, got {curve.method!r}")
+                    raise ValueError(f"figure.panels.curves.method: expected one of {sorted(METHODS) + [POLICY]} "
+                                     f"for fig_wideband, got {curve.method!r}")
                 t0 = time.perf_counter()
                 opts = dict(options.get(curve.method, ao_options) or {})  # per_subcarrier may run a cheaper AO
                 res = solve_wideband(band, centre, power=power, seed=seed0, centre_bf=centre_bf,
@@ -121,6 +159,25 @@ def run_wideband(base: list[str], cfg, out: Path, bar, *, compose, save_point_co
                                  "solve_time_ms": ms / len(res["rate"])})
             bar.update(1)
     return rows
+
+
+def train_wideband_policy(pbase: list[str], cfg, out: Path, panel, curve, ps: dict, compose,
+                          policy_helpers: tuple) -> Path:
+    """Train the (panel, curve) policy on the wideband reward (module doc) into ``out/policy/<panel>/<curve>``,
+    composed from ``pbase`` (the figure's policy base overrides) + the panel's and curve's overrides +
+    ``figure.policy`` + ``subcarriers`` / ``scenario.bandwidth_hz`` of the reference point
+    (``train_policy`` = :func:`ris_thz.experiments.runner.train_policy`: mode heldout, its own single-action
+    summary on the figure's channel count); returns the run dir."""
+    train_policy, policy_run_dir, policy_overrides = policy_helpers  # from .runner (which imports this module)
+    fig = cfg.figure
+    run_dir = policy_run_dir(out, panel, curve)
+    overrides = (list(pbase) + list(panel.overrides) + list(curve.overrides) + policy_overrides(fig, cfg.scale)
+                 + [f"subcarriers={int(ps['subcarriers'])}",
+                    f"scenario.bandwidth_hz={float(ps['ref_bandwidth_ghz']) * 1e9!r}"])
+    tcfg = compose(overrides)
+    train_policy(tcfg, run_dir, distance=float(ps["ref_distance"]), seed=int(tcfg.seed),
+                 num_channels=int(fig.num_channels))
+    return run_dir
 
 
 # ---- summaries -------------------------------------------------------------------------------------------------
@@ -331,9 +388,63 @@ def squint_table(ris_elements=(4, 64, 128), bandwidths_ghz=(1.0, 3.0, 6.0, 12.0,
     return out
 
 
+@torch.no_grad()
+def single_action(run_dir, band, *, device="cpu", repeats: int = 5) -> tuple[torch.Tensor, float]:
+    """(band rate [B] of the trained policy's single deterministic action on the wideband channels ``band``, ms per
+    channel of that action): one forward pass from the channels plus the env's feasible projection (hardware, tied
+    phases, the ``phases_precoder`` on every subcarrier row), timed over ``repeats`` runs after one warm-up; env
+    set-up and checkpoint loading are not counted. ``run_dir``: a training run dir or checkpoint."""
+    import time
+
+    from torchrl.envs.utils import ExplorationType, set_exploration_type
+
+    from ..envs import unwrap
+    from ..training.policy import load_policy
+
+    actor, _, env, _ = load_policy(run_dir, band, steps=1, device=device)
+    actor.eval()
+    td = env.reset()
+    base = unwrap(env)
+    with set_exploration_type(ExplorationType.DETERMINISTIC):
+        base.project(actor(td.clone()).get("action"))  # warm-up
+        t0 = time.perf_counter()
+        for _ in range(int(repeats)):
+            base.project(actor(td.clone()).get("action"))
+        ms = 1e3 * (time.perf_counter() - t0) / int(repeats) / env.batch_size[0]
+        rate = env.step(actor(td))["next", "sum_rate"]
+    return rate.double().cpu(), ms
+
+
+def single_action_main(argv: list[str]) -> None:
+    """``single-action RUN_DIR [subcarriers=S] [num_channels=32] [seed=1234]``: the trained policy's single action on
+    the wideband held-out set that ``python -m ris_thz.evaluate`` draws for the run's scenario with
+    ``subcarriers=S`` and ``seed`` (default 1234, the evaluate app's: the same channels): mean band rate and ms
+    per channel."""
+    from ..channel.config import ScenarioConfig
+    from ..checkpoint import load_checkpoint
+    from ..evaluation.wideband import wideband_heldout
+
+    run_dir, opts = argv[0], dict(a.split("=", 1) for a in argv[1:])
+    sc = dict(load_checkpoint(run_dir)["config"]["scenario"])
+    known = {f.name for f in dataclasses.fields(ScenarioConfig)}
+    scenario = as_scenario_config({k: v for k, v in sc.items() if k in known})
+    scenario = dataclasses.replace(scenario, subcarriers=int(opts.get("subcarriers", scenario.subcarriers)))
+    band, _ = wideband_heldout(scenario, int(opts.get("num_channels", 32)), int(opts.get("seed", 1234)), "cpu")
+    rate, ms = single_action(run_dir, band)
+    print(f"single action on {rate.numel()} channels, subcarriers={scenario.subcarriers}: band rate "
+          f"{float(rate.mean()):.4f} bit/s/Hz ({float(rate.mean()) * scenario.bandwidth_hz / 1e9:.2f} Gbps), "
+          f"{ms:.2f} ms per channel (forward pass + feasible projection and precoders)")
+
+
 def main(argv=None) -> None:
-    """``python -m ris_thz.experiments.wideband``: the squint table (measured vs closed form) as Markdown."""
+    """``python -m ris_thz.experiments.wideband``: the squint table (measured vs closed form) as Markdown;
+    ``... single-action RUN_DIR [subcarriers=S] [num_channels=N] [seed=s]``: :func:`single_action_main`."""
+    import sys
+
+    argv = list(sys.argv[1:] if argv is None else argv)
     torch.set_num_threads(1)
+    if argv and argv[0] == "single-action":
+        return single_action_main(argv[1:])
     print("| N_i | bandwidth | band-mean loss measured | closed form | edge loss measured | closed form | "
           "max abs. error of the gain (of 1) |")
     print("|---|---|---|---|---|---|---|")

@@ -7,6 +7,7 @@ from pathlib import Path
 import torch
 
 from ..channel import Channels
+from ..channel.wideband import realisations_of
 from ..checkpoint import load_checkpoint
 from ..config import structured_config
 from ..envs import make_env
@@ -26,7 +27,7 @@ def policy_env(cfg, channels: Channels, *, steps: int, device, stats: dict | Non
     cfg.env.keep_state = True
     if "csi" in cfg:
         cfg.csi.nmse = 0.0  # the env draws no estimate of its own: ``estimates`` is the evaluation's
-    return make_env(cfg, batch_size=channels.batch_size, device=device, channels=channels.to(device), stats=stats,
+    return make_env(cfg, batch_size=realisations_of(channels), device=device, channels=channels.to(device), stats=stats,
                     estimates=None if estimates is None else estimates.to(device))
 
 

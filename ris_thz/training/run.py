@@ -8,6 +8,8 @@ Modes (the result is always labelled ``<algorithm>_<mode>``, never mixed):
   * ``online``: the env serves the evaluation channel set itself (env b <-> channel b); the result is the best
     feasible action reached per channel within the training budget (exploration included).
 Both are compared against ``eval_schemes`` and random search with as many tries on the very same channels.
+Wideband (``subcarriers`` > 1, issue 13): the held-out set is wideband, every rate is the band rate and the
+classical schemes are the wideband ones (:mod:`ris_thz.evaluation.wideband`).
 """
 
 from __future__ import annotations
@@ -23,6 +25,7 @@ from omegaconf import DictConfig, OmegaConf, open_dict
 from ..channel import tx_power_w
 from ..channel.config import as_scenario_config
 from ..channel.csi import estimate_or_none
+from ..channel.wideband import realisations_of
 from ..checkpoint import CHECKPOINT_NAME, load_checkpoint, save_checkpoint
 from ..config import effective_config, resolve_device, structured_config
 from ..envs import make_env
@@ -149,10 +152,19 @@ def evaluate_run(cfg: DictConfig, out: Path, label: str, eval_set, eval_seed: in
         tries = steps
         if steps == 1 and not float(cfg.agent.get("eval_noise_sigma", 0.0)):
             single, single_phases = rate, phases  # one noiseless step is the single action: do not run it twice
-    ms = 1e3 * (time.perf_counter() - t0) / eval_set.batch_size
+    ms = 1e3 * (time.perf_counter() - t0) / centre_count(eval_set)
     if single is None:
         single, _, single_phases = evaluate_policy(out, eval_set, refine_steps=1, device=device, noise_sigma=0.0,
                                                    estimates=estimates)
+    if int(scenario.subcarriers) > 1:  # wideband: band rates beside the wideband schemes on the same draws
+        from ..evaluation.wideband import wideband_heldout, wideband_policy_summary
+
+        _, centre = wideband_heldout(scenario, centre_count(eval_set), eval_seed, device)  # f_c, same draws
+        return wideband_policy_summary(label=label, mode=cfg.mode, band=eval_set, centre=centre, seed=eval_seed,
+                                       power=tx_power_w(scenario), bandwidth_hz=float(scenario.bandwidth_hz),
+                                       schemes=list(cfg.eval_schemes or []), policy_rate=rate, policy_ms=ms,
+                                       single_rate=single, tries=int(tries), refine_steps=steps,
+                                       precoder=search_precoder(cfg))
     return policy_summary(label=label, mode=cfg.mode, channels=eval_set, seed=eval_seed, power=tx_power_w(scenario),
                           bandwidth_hz=float(scenario.bandwidth_hz), schemes=list(cfg.eval_schemes or []),
                           policy_rate=rate, policy_ms=ms, single_rate=single, tries=int(tries), refine_steps=steps,
@@ -160,6 +172,11 @@ def evaluate_run(cfg: DictConfig, out: Path, label: str, eval_set, eval_seed: in
                           polish_solver=str(cfg.budget.eval_polish_solver),
                           polish_iters=int(cfg.budget.eval_polish_iters), estimates=estimates,
                           csi=cfg.get("csi"))
+
+
+def centre_count(channels) -> int:
+    """Channel realisations B of a (possibly wideband, B S rows) Channels."""
+    return realisations_of(channels)
 
 
 def search_precoder(cfg: DictConfig) -> str:

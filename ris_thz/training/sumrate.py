@@ -4,6 +4,15 @@ Each update draws a batch of ``num_envs`` channels (``mode=heldout``: fresh draw
 runs the policy once, and steps Adam on -mean C (eq. sys_6) -- the deterministic policy gradient through a
 known, differentiable reward (PODS), which is how learned RIS beamformers that generalise are trained
 (Jiang et al. 2021). No replay buffer, no exploration, no critic to fit.
+
+Wideband (issue 13, ``scenario.subcarriers`` S > 1): the env's feasible action ties the RIS phases over each
+channel's S subcarrier rows and precodes every row (:class:`ris_thz.envs.RISEnv`), so the loss
+
+    L = -(1 / B) sum_b R_b,   R_b = (1 / S) sum_s C_{b,s}(tie(theta_b), F_{b,s})   (bit/s/Hz)
+
+is minus the mean band rate; :func:`ris_thz.agents.exact.sumrate_step` takes the mean over the B S rows, which
+is the same number (every channel has S rows). The reported per-channel rate is the band rate
+(:func:`ris_thz.system.subcarrier_mean`) and the tracked best F is [B, S, M, K].
 """
 
 from __future__ import annotations
@@ -18,6 +27,8 @@ from ..agents.config import SumRateConfig
 from ..agents.exact import check_precoder_name, sumrate_step
 from ..agents.ddpg import inverse_time_lr
 from ..agents.networks import make_actor
+from ..envs import unwrap
+from ..system import subcarrier_mean
 from .ddpg import end_of_step, metrics_row, progress_bar  # one metrics schema and step epilogue for every agent
 from .registry import AgentSpec, register_agent
 from .resume import env_state, load_env_state
@@ -60,6 +71,9 @@ class SumRateLearner:
         (losses, per-channel sum rate [B], F, phases)."""
         loss, rate, F, theta, _ = sumrate_step(env, self.actor, self.optimizer, grad_clip=self.cfg.grad_clip,
                                                precoder=self.cfg.precoder)
+        S = int(getattr(unwrap(env), "S", 1))
+        if S > 1:  # wideband: rows b S + s -> the band rate [B] and the precoders [B, S, M, K] (module doc)
+            rate, F = subcarrier_mean(rate, S), F.reshape(-1, S, *F.shape[1:])
         self.num_updates += 1
         self.set_lrs([self.learning_rate(self.num_updates)])
         return {"loss_actor": loss}, rate, F, theta
