@@ -63,7 +63,9 @@ def feasible_sum_rate(base_env, action: Tensor, precoder: str = "env") -> Tensor
     """Sum rate C [B] (bit/s/Hz, eq. sys_6) of the feasible action for the env's current channels.
 
     Differentiable w.r.t. ``action`` (through the projections and the closed-form / unrolled precoder). With
-    ``precoder="env"`` it equals the reward ``env.step`` would return (without penalty / baseline)."""
+    ``precoder="env"`` it equals the reward ``env.step`` would return (without penalty / baseline); on a wideband
+    env (S subcarriers) it is the per-row rate [B S], whose mean over each env's S rows is that reward (the band
+    rate, :func:`ris_thz.system.subcarrier_mean`)."""
     base_env = unwrap(base_env)
     F, _, h_eff = feasible_action(base_env, action, precoder)
     return sum_rate(h_eff, F, base_env._noise)
