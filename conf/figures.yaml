@@ -1,4 +1,5 @@
-# python -m ris_thz.figures [only=[fig_lr,fig_power]] [scale=quick|paper|smoke] [replot=DIR] [train overrides]
+# python -m ris_thz.figures [only=[fig_lr,fig_power]] [scale=quick|paper|smoke] [replot=DIR] [estimate=true|counts]
+#        [train overrides]
 # The paper's six figures (PNG + CSV + resolved configs + REPORT.md) into runs/figures/<date>/.
 # One figure = +experiment=<name> (conf/experiment/fig_*.yaml) on top of this file; schema:
 # ris_thz/experiments/config.py (FiguresConfig extends TrainConfig, so every training key works here).
@@ -34,6 +35,7 @@ scale: quick
 replot: null
 out_dir: null     # default runs/figures/<date>
 scenario_plots: true
+estimate: false    # true: the wall-time estimate of this run (measured unit costs), nothing run; counts: work counts only
 # Applied to every figure before its own figure.scales entry and the command line (which win).
 # quick: small actor/critic (64x64) and short runs so that all six figures fit in ~10 min on 2 CPU cores;
 # paper: the paper's networks (conf/network/paper.yaml) and budget (conf/budget/paper.yaml).
@@ -52,7 +54,7 @@ hydra:
     chdir: false
     config:
       override_dirname:
-        exclude_keys: [out_dir, device, only, replot]
+        exclude_keys: [out_dir, device, only, replot, estimate]
   run:
     dir: runs/figures/${now:%Y-%m-%d}
   sweep:

@@ -5,6 +5,8 @@
     python -m ris_thz.figures scale=paper                       # the paper's budgets (cluster: see below)
     python -m ris_thz.figures only=[fig_comparison] scenario=paper_aperture    # any train/scenario override
     python -m ris_thz.figures replot=runs/figures/2026-01-01    # PNGs + REPORT.md from the CSVs, no solving
+    python -m ris_thz.figures scale=paper estimate=true         # wall-time estimate (measured here), runs nothing
+    python -m ris_thz.figures scale=paper estimate=counts       # the work counts only (no measurement)
     # paper scale on a cluster: one job per (panel, curve) of a figure (the experiment's sweeper params
     # sweep figure.part), then merge the jobs' CSV parts by re-plotting the multirun dir
     python -m ris_thz.figures -m +experiment=fig_comparison scale=paper device=cuda \\
@@ -28,7 +30,7 @@ from .experiments import config as _schema  # noqa: F401  (registers figures_sch
 from .experiments.suite import replot, run_figures, select
 from .rundir import clean_errors, hydra_cli, hydra_run_dir, prepare_run_dir
 
-APP_KEYS = ("only", "replot", "out_dir")  # figures-app options that are not passed on to each figure
+APP_KEYS = ("only", "replot", "out_dir", "estimate")  # figures-app options that are not passed on to each figure
 
 
 def task_overrides() -> list[str]:
@@ -55,6 +57,11 @@ def hydra_main(cfg: DictConfig) -> None:
         overrides = [o for o in overrides if not o.lstrip("+").startswith("experiment=")]
     else:
         names = select(list(cfg.only))
+    from .experiments.estimate import parse_mode, run_estimate
+
+    if parse_mode(cfg.estimate):  # estimate=true|counts: the wall-time estimate only (estimate.csv / .json)
+        run_estimate(names, cfg.scale, out, overrides, cfg.estimate)
+        return
     prepare_run_dir(out, cfg)
     run_figures(names, cfg.scale, out, overrides)
 

@@ -101,6 +101,9 @@ class FiguresConfig(TrainConfig):
     replot: Optional[str] = None  # a figures dir: re-plot PNGs and REPORT.md from its CSVs, run nothing
     scenario_plots: bool = True  # a scenario top view per panel
     scale_overrides: dict[str, list[str]] = field(default_factory=dict)  # scale -> overrides for every figure
+    # true: count every part's work, measure its unit costs here, print / write the wall-time estimate
+    # (estimate.csv / estimate.json), run nothing else; counts: the work counts only (ris_thz.experiments.estimate)
+    estimate: Any = False
 
 
 def register_configs() -> None:
