@@ -62,6 +62,7 @@ class PaperKnobs:
     phase_bits: int = 0  # b-bit RIS phases (0 = continuous); scenario.phase_bits
     ris_amplitude: str = "ideal"  # ideal (|theta| = 1) | practical (Abeywickrama et al. 2020); scenario.ris_amplitude
     subcarriers: int = 1  # S OFDM subcarriers across the bandwidth (1 = narrowband, the paper); scenario.subcarriers
+    ris_ttd: bool = False  # true-time-delay RIS elements (no beam squint; subcarriers > 1); scenario.ris_ttd
     lr: float = 1e-3  # mu_a = mu_c
     seed: int = 0
     device: str = "cpu"  # cpu | cuda | cuda:N

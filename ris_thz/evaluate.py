@@ -93,7 +93,7 @@ def wideband_rows(cfg: DictConfig, scenario, distance_m: float, device, classica
     band, centre = wideband_heldout(scenario, cfg.num_channels, cfg.seed, device)
     rows = run_wideband_schemes(band, centre, classical, power=tx_power_w(scenario),
                                 bandwidth_hz=scenario.bandwidth_hz, seed=cfg.seed, distance_m=distance_m,
-                                solver_options=solver_options)
+                                solver_options=solver_options, ris_ttd=bool(scenario.ris_ttd))
     if any(s in POLICY_SCHEMES for s in cfg.schemes):
         rows += policy_rows(cfg.checkpoint, band, scenario.bandwidth_hz, distance_m)
     return rows

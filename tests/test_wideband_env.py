@@ -78,6 +78,33 @@ def test_wideband_reward_is_the_band_rate_of_tied_phases():
     assert torch.equal(torch.view_as_complex(nxt["prev_action", "theta_1"].contiguous()), theta[0])
 
 
+def test_ttd_env_rewards_the_true_time_delay_profile_and_random_search_follows():
+    """scenario.ris_ttd: the env's rows are the TTD elements' phases of its action (beamforming.wideband.band_phases
+    with ris_ttd: unwrapped at f_c, scaled by f_s / f_c), the centre subcarrier keeps the action's phase, and the
+    reward is their band rate; random search on a TTD RIS scores TTD profiles (different rates from flat ones);
+    the key needs subcarriers > 1 and ideal hardware."""
+    env = wide_env(S=4, scenario={"ris_ttd": True})
+    td, a, nxt = step(env)
+    base = unwrap(env)
+    F, theta, h = base.project(a)
+    ch = base.channels()
+    rows = band_phases(theta, ch, ris_ttd=True)
+    assert torch.equal(h, cascaded_channel(ch.H, ch.g, ch.w, rows))
+    assert not torch.allclose(rows[0], tie_phases(theta[0], 4))  # not frequency-flat
+    torch.testing.assert_close(rows[0].view(3, 4, -1).abs(), torch.ones(3, 4, 8), rtol=0, atol=1e-5)
+    rate, _ = band_rate(ch, rows, F)
+    torch.testing.assert_close(nxt["reward"].squeeze(-1), rate.to(torch.float32), rtol=1e-5, atol=0)
+    band, _ = wideband_heldout(ScenarioConfig(kind="geometric", num_hops=1, users=2, antennas=4, ris_elements=8,
+                                              **WIDE), 3, 0, "cpu")
+    flat, _ = wideband_random_search(band, 4, power=1.0, seed=0)
+    ttd, _ = wideband_random_search(band, 4, power=1.0, seed=0, ris_ttd=True)
+    assert not torch.equal(flat, ttd)  # N_i = 8 barely squints: the TTD profiles' rates differ in the last digits
+    with pytest.raises(ValueError, match="ris_ttd"):
+        wide_env(S=1, scenario={"ris_ttd": True})
+    with pytest.raises(ValueError, match="ris_ttd"):
+        wide_env(S=4, scenario={"ris_ttd": True, "phase_bits": 2})
+
+
 @pytest.mark.parametrize("mode, observed", [("edges", [0, 2, 3]), ("all", [0, 1, 2, 3])])
 def test_observed_subcarrier_axis(mode, observed):
     assert observed_subcarriers(4, mode) == observed and observed_subcarriers(4, "center") == [2]

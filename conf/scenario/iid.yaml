@@ -12,4 +12,5 @@ direct_link: true   # false: w = 0 exactly (no BS-user link; experiment=huang202
 phase_bits: ${oc.select:phase_bits,0}              # RIS phase resolution b (0 = continuous, the paper)
 ris_amplitude: ${oc.select:ris_amplitude,ideal}  # ideal (|theta| = 1) | practical (Abeywickrama et al. 2020)
 subcarriers: ${oc.select:subcarriers,1}  # S OFDM subcarriers (1 = narrowband; geometric only, ris_thz.channel.wideband)
+ris_ttd: ${oc.select:ris_ttd,false}       # true-time-delay RIS elements (subcarriers > 1): the phase scales with f_s / f_c
 dtype: complex64

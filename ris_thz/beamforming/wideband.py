@@ -202,13 +202,21 @@ def band_phases(theta: list[Tensor], channels: Channels, ris_ttd: bool = False) 
     hw = channels.ris_hardware
     if not ris_ttd:
         return [tie_phases(feasible_phases(t, hw) if not hw.is_ideal else t, S) for t in theta]
-    if "ris_path_delays_s" not in channels.meta:
-        raise ValueError("ris_ttd: needs geometric wideband channels (meta['ris_path_delays_s']; kind=geometric)")
-    f_c = float(channels.meta["carrier_hz"])
-    ratio = torch.tensor(channels.meta["frequencies_hz"], dtype=torch.float64) / f_c
-    rows = [true_time_delay_phases(unwrap_to_delays(t, tau, f_c), ratio).to(t.dtype)
-            for t, tau in zip(theta, channels.meta["ris_path_delays_s"])]
+    rows = ttd_rows(theta, channels.meta)
     return rows if hw.is_ideal else [feasible_phases(r, hw) for r in rows]
+
+
+def ttd_rows(theta: list[Tensor], meta: dict) -> list[Tensor]:
+    """Per-row phases [B * S, N_i] of true-time-delay elements realising ``theta`` (I x [B, N_i]) at f_c: unwrapped
+    to the geometric path delays (:func:`unwrap_to_delays`), scaled by f_s / f_c on every subcarrier
+    (:func:`ris_thz.system.true_time_delay_phases`); ``meta``: a geometric wideband Channels' (carrier_hz,
+    frequencies_hz, ris_path_delays_s)."""
+    if "ris_path_delays_s" not in meta:
+        raise ValueError("ris_ttd: needs geometric wideband channels (meta['ris_path_delays_s']; kind=geometric)")
+    f_c = float(meta["carrier_hz"])
+    ratio = torch.tensor(meta["frequencies_hz"], dtype=torch.float64) / f_c
+    return [true_time_delay_phases(unwrap_to_delays(t, tau, f_c), ratio).to(t.dtype)
+            for t, tau in zip(theta, meta["ris_path_delays_s"])]
 
 
 def band_rate(channels: Channels, phases_rows: list[Tensor], F_rows: Tensor) -> tuple[Tensor, Tensor]:

@@ -82,6 +82,10 @@ class ScenarioConfig:
     # 1 = the narrowband model (every number as before). S > 1: channels fold the subcarriers into the batch
     # (row b * S + s), Channels.meta["subcarriers"] = S. Geometric scenarios only.
     subcarriers: int = 1
+    # True-time-delay RIS elements (issue 13): element n delays by tau_n, so its phase at f_s is the one at f_c
+    # scaled by f_s / f_c (no beam squint; ris_thz.system.true_time_delay_phases). Env / learners with
+    # subcarriers > 1 and ideal hardware; false = frequency-flat phase shifters (the paper's RIS).
+    ris_ttd: bool = False
     delay_spread_s: float = 0.0  # rms delay spread of the NLoS taps (exponential power delay profile), s; 0 = flat NLoS
     # Every RIS normal turned about the vertical by this angle from its ris_facing / placement direction, degrees
     # in [-80, 80]: a tilted surface must steer (by ~2 x tilt) instead of acting as a specular mirror (issue 13:

@@ -122,6 +122,8 @@ def _validate_wideband(cfg) -> None:
     _check("delay_spread_s", math.isfinite(cfg.delay_spread_s) and cfg.delay_spread_s >= 0,
            "a finite number >= 0 (s)", cfg.delay_spread_s)
     _check("ris_tilt_deg", -80 <= cfg.ris_tilt_deg <= 80, "in [-80, 80] (degrees)", cfg.ris_tilt_deg)
+    _check("ris_ttd", not cfg.ris_ttd or int(cfg.subcarriers) > 1,
+           "true only with subcarriers > 1 (at one frequency a true-time-delay RIS is a phase shifter)", cfg.ris_ttd)
     if int(cfg.subcarriers) > 1:
         _check("bandwidth_hz", cfg.bandwidth_hz < 2 * cfg.frequency_hz,
                f"< 2 frequency_hz = {2 * cfg.frequency_hz:g} Hz with subcarriers > 1", cfg.bandwidth_hz)

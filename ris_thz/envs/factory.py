@@ -67,6 +67,7 @@ def make_base_env(scenario=None, env_cfg: EnvConfig | None = None, *, batch_size
             power = scenario_power(_as_obj(scenario, ScenarioConfig))
         channels = channels.to(device)
         source = PoolSource(channels, power, batch_size, None if estimates is None else estimates.to(device))
+        source.ris_ttd = bool(_get(scenario, "ris_ttd", False)) if scenario is not None else False
         cdtype, bw = channels.dtype, float(_get(scenario, "bandwidth_hz", 12e9)) if scenario is not None else 12e9
     else:
         scenario = _as_obj(scenario, ScenarioConfig)
@@ -82,6 +83,7 @@ def make_base_env(scenario=None, env_cfg: EnvConfig | None = None, *, batch_size
 
         source.ris_hardware = hardware_from_scenario(scenario)  # b-bit phases / practical amplitude (issue 12)
         source.subcarriers = int(scenario.subcarriers)  # wideband OFDM (issue 13): each draw holds n S rows
+        source.ris_ttd = bool(scenario.ris_ttd)  # true-time-delay elements (issue 13)
         cdtype, bw = getattr(torch, scenario.dtype), scenario.bandwidth_hz
     return RISEnv(source, env_cfg, batch_size=batch_size, bandwidth_hz=bw, seed=seed, device=device,
                   channel_dtype=cdtype, csi=csi)

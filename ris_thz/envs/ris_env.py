@@ -68,6 +68,7 @@ from tensordict import TensorDict, TensorDictBase
 from torchrl.data import Bounded, Categorical, Composite, Unbounded
 from torchrl.envs import EnvBase
 
+from ..beamforming.wideband import ttd_rows
 from ..beamforming.wmmse import unrolled_iterations
 from ..channel import Channels
 from ..channel.csi import CSI_SEED_OFFSET, as_csi_config, estimate_channels
@@ -241,6 +242,11 @@ class RISEnv(EnvBase):
         self.action_dim = (2 * M * K if self.full else 0) + 2 * sum(Ns)
         self.ris_hardware = getattr(source, "ris_hardware", IDEAL)  # what the RIS realises (issue 12)
         self.S = S  # subcarriers (issue 13): the served channels hold B S rows, row b S + s
+        self.ris_ttd = bool(getattr(source, "ris_ttd", False))  # true-time-delay elements (scenario.ris_ttd)
+        if self.ris_ttd and (S == 1 or not self.ris_hardware.is_ideal):
+            raise ValueError("scenario.ris_ttd: true-time-delay elements need subcarriers > 1 and ideal RIS hardware "
+                             f"(phase_bits=0, ris_amplitude=ideal), got subcarriers={S}, "
+                             f"phase_bits={self.ris_hardware.phase_bits}, ris_amplitude={self.ris_hardware.amplitude}")
         self.obs_subcarriers = observed_subcarriers(S, cfg.wideband_observation) if S > 1 else [0]
         # more than one observed subcarrier: a subcarrier axis after the batch axis in the observed keys
         self.obs_axis = len(self.obs_subcarriers) > 1
@@ -538,8 +544,14 @@ class RISEnv(EnvBase):
 
     # ---- helpers for tests / apps ------------------------------------------------------------------------
     def _band_phases(self, theta: list[Tensor]) -> list[Tensor]:
-        """Per-row phases of per-env ``theta`` (wideband: :func:`ris_thz.system.tie_phases`; S = 1: ``theta``)."""
-        return theta if self.S == 1 else [tie_phases(t, self.S) for t in theta]
+        """Per-row phases of per-env ``theta`` (wideband: :func:`ris_thz.system.tie_phases`, a frequency-flat RIS;
+        ``scenario.ris_ttd``: true-time-delay elements, :func:`ris_thz.beamforming.wideband.ttd_rows`; S = 1:
+        ``theta``)."""
+        if self.S == 1:
+            return theta
+        if self.ris_ttd:
+            return ttd_rows(theta, self._meta)
+        return [tie_phases(t, self.S) for t in theta]
 
     def channels(self) -> Channels:
         """The channels currently served (complex, [B]; wideband: the B S rows, ``meta["subcarriers"]`` = S)."""

@@ -197,6 +197,8 @@ def format_summary(summary: dict, out: Path) -> str:
                      f"{csi['csi_model']}: every scheme and the policy design on it, rates scored on the true channels")
     wb = summary.get("wideband")
     if wb:
-        lines.append(f"wideband: {wb['subcarriers']} subcarriers; every rate is the {wb['rate']}")
+        lines.append(f"wideband: {wb['subcarriers']} subcarriers; every rate is the {wb['rate']}"
+                     + ("; the learner and random search act on true-time-delay elements (scenario.ris_ttd)"
+                        if wb.get("ris_ttd") else ""))
     lines.append(f"run dir: {out}")
     return "\n".join(lines)

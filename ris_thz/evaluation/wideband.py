@@ -24,7 +24,7 @@ from collections.abc import Sequence
 
 import torch
 
-from ..beamforming.wideband import SCHEME_DESIGNS, WIDEBAND_SCHEMES
+from ..beamforming.wideband import SCHEME_DESIGNS, WIDEBAND_SCHEMES, ttd_rows
 from ..channel import Channels, make_generator
 from ..channel.config import as_scenario_config
 from ..channel.wideband import subcarriers_of
@@ -45,12 +45,13 @@ def is_wideband(channels_or_scenario) -> bool:
 
 
 def wideband_random_search(band: Channels, tries: int, *, power: float, seed: int, precoder: str = "auto",
-                           chunk: int = 16) -> tuple[Tensor, float]:
+                           chunk: int = 16, ris_ttd: bool = False) -> tuple[Tensor, float]:
     """(best band rate [B] over ``tries`` uniform phase profiles per channel, ms per channel).
 
     Each draw phi ~ U[0, 2 pi)^N_i is realised by the RIS hardware (:func:`ris_thz.system.feasible_phases`),
-    tied over the S subcarriers and precoded per subcarrier row by ``precoder`` (``auto``: zf_wf for K <= M,
-    else rzf; any env ``phases_precoder``); its score is the band rate (1 / S) sum_s C_s."""
+    tied over the S subcarriers (``ris_ttd``: realised by true-time-delay elements,
+    :func:`ris_thz.beamforming.wideband.ttd_rows`) and precoded per subcarrier row by ``precoder`` (``auto``:
+    zf_wf for K <= M, else rzf; any env ``phases_precoder``); its score is the band rate (1 / S) sum_s C_s."""
     from ..beamforming.linear import closed_form_name
     from ..envs.solvers import precoder_for_phases
 
@@ -74,7 +75,8 @@ def wideband_random_search(band: Channels, tries: int, *, power: float, seed: in
         theta = [feasible_phases(phases_from_angles(2 * torch.pi * torch.rand(B * n, N, generator=gen,
                                                                                device=band.device, dtype=real)),
                                  band.ris_hardware).to(band.dtype) for N in band.ris_elements]
-        tied = [t.repeat_interleave(S, 0) for t in theta]  # = ris_thz.system.tie_phases over (b n + j) rows
+        # rows (b n + j) S + s: ris_thz.system.tie_phases (a flat RIS) or the TTD elements' per-subcarrier phases
+        tied = ttd_rows(theta, band.meta) if ris_ttd else [t.repeat_interleave(S, 0) for t in theta]
         h = cascaded_channel([rows(H) for H in band.H], rows(band.g), rows(band.w), tied)
         nz = rows(noise)
         F = precoder_for_phases(name, h, power, nz)
@@ -85,7 +87,8 @@ def wideband_random_search(band: Channels, tries: int, *, power: float, seed: in
 
 def run_wideband_schemes(band: Channels, centre: Channels, schemes: Sequence[str], *, power: float,
                          bandwidth_hz: float, seed: int = 0, distance_m: float | None = None,
-                         solver_options: dict | None = None, skipped: dict | None = None) -> list[dict]:
+                         solver_options: dict | None = None, skipped: dict | None = None,
+                         ris_ttd: bool = False) -> list[dict]:
     """One results.csv row per scheme x channel (``sum_rate`` = band rate) for :data:`WIDEBAND_SCHEMES`.
     ``solver_options``: ``ao`` (the centre AO of the designs: restarts, max_iters, ...), ``wb_wideband``
     (``wideband_iters``, ``wmmse_iters``, ``extra_starts``), ``random`` (``tries``, default 200, ``precoder``)."""
@@ -109,7 +112,7 @@ def run_wideband_schemes(band: Channels, centre: Channels, schemes: Sequence[str
         elif scheme == "random":
             opts = dict(options.get("random", {}) or {})
             rate, _ = wideband_random_search(band, int(opts.get("tries", 200)), power=power, seed=seed + 1,
-                                             precoder=str(opts.get("precoder", "auto")))
+                                             precoder=str(opts.get("precoder", "auto")), ris_ttd=ris_ttd)
         else:
             if centre_bf is None:  # the centre AO, shared by the designs (as fig_wideband)
                 t1 = time.perf_counter()
@@ -132,7 +135,8 @@ def run_wideband_schemes(band: Channels, centre: Channels, schemes: Sequence[str
 
 def wideband_policy_summary(*, label: str, mode: str, band: Channels, centre: Channels, seed: int, power: float,
                             bandwidth_hz: float, schemes: Sequence[str], policy_rate: Tensor, policy_ms: float,
-                            single_rate: Tensor, tries: int, refine_steps: int, precoder: str = "auto") -> dict:
+                            single_rate: Tensor, tries: int, refine_steps: int, precoder: str = "auto",
+                            ris_ttd: bool = False) -> dict:
     """:func:`ris_thz.evaluation.summary.policy_summary` for a wideband held-out set: the learner's band rate
     beside ``schemes`` (:data:`WIDEBAND_SCHEMES`) and random search with ``tries`` (and 1) profiles, every rate
     the band mean over the S subcarriers; ``wideband`` names S and the rate definition."""
@@ -144,17 +148,19 @@ def wideband_policy_summary(*, label: str, mode: str, band: Channels, centre: Ch
     classical_names = [s for s in schemes if s != "random" and s not in skipped]
     rows = run_wideband_schemes(band, centre, classical_names, power=power, bandwidth_hz=bandwidth_hz, seed=seed)
     if tries > 0:
-        rs, ms_rs = wideband_random_search(band, tries, power=power, seed=seed + 1, precoder=precoder)
+        rs, ms_rs = wideband_random_search(band, tries, power=power, seed=seed + 1, precoder=precoder,
+                                           ris_ttd=ris_ttd)
         rows += scheme_rows(f"random_search_{tries}", rs, bandwidth_hz=bandwidth_hz, solve_time_ms=ms_rs)
     rows += scheme_rows(label, policy_rate, bandwidth_hz=bandwidth_hz, solve_time_ms=policy_ms)
     table = scheme_table(rows)
     out: dict = {"mode": mode, "label": label, "eval_channels": centre.batch_size, "eval_seed": seed,
                  "eval_refine_steps": int(refine_steps), "schemes": table, "skipped_schemes": skipped,
                  "wideband": {"subcarriers": S, "rate": "band mean (1/S) sum_s C_s in bit/s/Hz over S OFDM "
-                              "subcarriers, frequency-flat RIS; throughput = bandwidth x band mean"}}
+                              "subcarriers, frequency-flat RIS; throughput = bandwidth x band mean",
+                              "ris_ttd": bool(ris_ttd)}}  # true: the learner's RIS (and random search) are TTD
     classical, comparison = learner_comparison(table, label)
     out.update(comparison)
-    rs1, _ = wideband_random_search(band, 1, power=power, seed=seed + 2, precoder=precoder)
+    rs1, _ = wideband_random_search(band, 1, power=power, seed=seed + 2, precoder=precoder, ris_ttd=ris_ttd)
     entry = {"mean_sum_rate": float(single_rate.double().mean()), "random_phases_mean_sum_rate": float(rs1.mean())}
     if classical:
         entry["ratio_to"] = ratios(entry["mean_sum_rate"], classical)

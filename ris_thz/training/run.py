@@ -164,7 +164,7 @@ def evaluate_run(cfg: DictConfig, out: Path, label: str, eval_set, eval_seed: in
                                        power=tx_power_w(scenario), bandwidth_hz=float(scenario.bandwidth_hz),
                                        schemes=list(cfg.eval_schemes or []), policy_rate=rate, policy_ms=ms,
                                        single_rate=single, tries=int(tries), refine_steps=steps,
-                                       precoder=search_precoder(cfg))
+                                       precoder=search_precoder(cfg), ris_ttd=bool(scenario.ris_ttd))
     return policy_summary(label=label, mode=cfg.mode, channels=eval_set, seed=eval_seed, power=tx_power_w(scenario),
                           bandwidth_hz=float(scenario.bandwidth_hz), schemes=list(cfg.eval_schemes or []),
                           policy_rate=rate, policy_ms=ms, single_rate=single, tries=int(tries), refine_steps=steps,
