@@ -63,6 +63,23 @@ def steps_per_second(M: int, K: int, N: int, I: int, B: int, observation: str = 
     return n * B / dt, td["observation"].shape[-1]
 
 
+def write_floor(B: int, features: int, dynamic: int, budget_s: float = 1.0) -> float:
+    """Seconds per step of writing the observation alone: ``torch.cat`` of a [B, dynamic] and a
+    [B, features - dynamic] float32 block (prev action | cached channel features) into a fresh [B, features]
+    tensor, as :class:`ris_thz.envs.transforms.FlatObservation` does every step. The floor of any env step that
+    hands out a new flat observation."""
+    from ris_thz.runtime import reuse_large_allocations
+
+    reuse_large_allocations()  # as make_env does for this size: the floor is measured with the same heap reuse
+    head, tail = torch.randn(B, dynamic), torch.randn(B, features - dynamic)
+    torch.cat([head, tail], -1)
+    n, t0 = 0, time.perf_counter()
+    while time.perf_counter() - t0 < budget_s:
+        torch.cat([head, tail], -1)
+        n += 1
+    return (time.perf_counter() - t0) / n
+
+
 def main(argv=None) -> None:
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("--quick", action="store_true", help="shorter timing windows")
@@ -74,7 +91,9 @@ def main(argv=None) -> None:
     torch.set_num_threads(args.threads)
     budget = 0.4 if args.quick else 1.0
     if args.headline_only:
-        print(f"{steps_per_second(8, 4, 64, 2, 1024, 'full', 2 * budget)[0]:.0f}")
+        sps, features = steps_per_second(8, 4, 64, 2, 1024, 'full', 2 * budget)
+        floor = write_floor(1024, features, 2 * (8 * 4 + 2 * 64), budget)  # prev F and theta_1, theta_2
+        print(f"{sps:.0f} {floor * 1e3:.2f}")
         return
     print(f"torch {torch.__version__}, threads {torch.get_num_threads()}, device cpu (make_env keeps a per-step "
           f"observation above 32 MiB in the heap, ris_thz.runtime; RIS_THZ_MALLOPT=0 opts out)")
@@ -93,9 +112,12 @@ def main(argv=None) -> None:
             cmd += ["--quick"] if args.quick else []
             out = subprocess.run(cmd, capture_output=True, text=True, env={**os.environ, "RIS_THZ_MALLOPT": opt},
                                  check=True, cwd=os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
-            rows.append(float(out.stdout.strip().splitlines()[-1]))
-        print(f"M=8 K=4 N_i=64 I=2 full B=1024, {threads} thread(s): {rows[0]:,.0f} env steps/s with large "
-              f"allocations reused, {rows[1]:,.0f} with glibc defaults ({rows[0] / rows[1]:.2f}x)", flush=True)
+            rows.append([float(v) for v in out.stdout.strip().splitlines()[-1].split()])
+        (sps, floor_ms), (sps_default, _) = rows
+        print(f"M=8 K=4 N_i=64 I=2 full B=1024, {threads} thread(s): {sps:,.0f} env steps/s with large "
+              f"allocations reused, {sps_default:,.0f} with glibc defaults ({sps / sps_default:.2f}x); "
+              f"writing the observation alone takes {floor_ms:.1f} ms of the {1024e3 / sps:.1f} ms step "
+              f"(at most {1024e3 / floor_ms:,.0f} env steps/s)", flush=True)
     print(f"target: >= 50,000 env steps/s at B=1024 for (M=8, K=4, N_i=64, I=2, full) at 2 threads; "
           f"load average {os.getloadavg()[0]:.1f} on {os.cpu_count()} cores")
 
