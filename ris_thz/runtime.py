@@ -71,7 +71,10 @@ _F = TypeVar("_F", bound=Callable)
 
 def serial_lapack(fn: _F) -> _F:
     """``fn`` run with one torch intra-op thread (restored afterwards; a no-op when there is one already). For the
-    batched LAPACK calls on small matrices, where threading inside each call costs more than it gains."""
+    batched LAPACK calls on small matrices, where threading inside each call costs more than it gains.
+    ``RIS_THZ_SERIAL_LAPACK=0`` in the environment (read at import) leaves ``fn`` as it is."""
+    if os.environ.get("RIS_THZ_SERIAL_LAPACK", "1") == "0":
+        return fn
 
     @functools.wraps(fn)
     def call(*args, **kwargs):
