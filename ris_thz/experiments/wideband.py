@@ -324,6 +324,10 @@ def plot_wideband_figure(meta: dict, rows: list[dict], path: Path) -> Path:
         axes[i][2].set(xlabel="N_i", ylabel=f"throughput at {float(s['ref_bandwidth_ghz']):g} GHz (Gbps)", xscale="log")
         for ax in axes[i]:
             ax.grid(True, alpha=0.3)
+        if not any(item["ris_elements"] for item in summ[panel].values()):  # this panel has no N_i sweep
+            axes[i][2].set_axis_off()
+            axes[i][2].text(0.5, 0.5, "no N_i sweep in this panel\n(figure.wideband.ris_elements)", ha="center",
+                            va="center", transform=axes[i][2].transAxes, fontsize=9, color="0.4")
         axes[i][0].legend(fontsize=7)
     fig.suptitle(spec.get("title", "fig_wideband"))
     fig.tight_layout()
