@@ -53,7 +53,7 @@ def compose_train(overrides: list[str]):
 
 def ao_rows(device: str, channels: int, options: dict) -> list[dict]:
     from ris_thz.beamforming import solve
-    from ris_thz.channel import as_scenario_config, make_generator, sample_channels, tx_power_w  # noqa: F401
+    from ris_thz.channel import as_scenario_config, make_generator, sample_channels, tx_power_w
 
     cfg = compose_train(["scenario=paper_aperture", "hop=2", "users=4", "ris_elements=64", "distance=10"])
     sc = as_scenario_config(cfg.scenario)

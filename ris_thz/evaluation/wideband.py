@@ -34,8 +34,6 @@ from .schemes import scheme_rows
 
 Tensor = torch.Tensor
 
-DESIGN_SCHEMES = SCHEME_DESIGNS
-
 
 def is_wideband(channels_or_scenario) -> bool:
     """Whether a Channels (``meta["subcarriers"]``) or a scenario (``subcarriers``) has S > 1."""
@@ -124,7 +122,7 @@ def run_wideband_schemes(band: Channels, centre: Channels, schemes: Sequence[str
             starts = tuple(int(x) for x in opts.pop("extra_starts", ()))
             rate = solve_wideband(band, centre, power=power, seed=seed, centre_bf=centre_bf, ao_options=ao_options,
                                   **({"extra_starts": starts} if scheme == "wb_wideband" else {}),
-                                  **opts, **DESIGN_SCHEMES[scheme])["rate"]
+                                  **opts, **SCHEME_DESIGNS[scheme])["rate"]
         ms = ((time.perf_counter() - t0) * 1e3 + extra) / centre.batch_size
         rate = rate.detach().double().cpu()
         if not bool(torch.isfinite(rate).all()):

@@ -152,14 +152,14 @@ def evaluate_run(cfg: DictConfig, out: Path, label: str, eval_set, eval_seed: in
         tries = steps
         if steps == 1 and not float(cfg.agent.get("eval_noise_sigma", 0.0)):
             single, single_phases = rate, phases  # one noiseless step is the single action: do not run it twice
-    ms = 1e3 * (time.perf_counter() - t0) / centre_count(eval_set)
+    ms = 1e3 * (time.perf_counter() - t0) / realisations_of(eval_set)
     if single is None:
         single, _, single_phases = evaluate_policy(out, eval_set, refine_steps=1, device=device, noise_sigma=0.0,
                                                    estimates=estimates)
     if int(scenario.subcarriers) > 1:  # wideband: band rates beside the wideband schemes on the same draws
         from ..evaluation.wideband import wideband_heldout, wideband_policy_summary
 
-        _, centre = wideband_heldout(scenario, centre_count(eval_set), eval_seed, device)  # f_c, same draws
+        _, centre = wideband_heldout(scenario, realisations_of(eval_set), eval_seed, device)  # f_c, same draws
         return wideband_policy_summary(label=label, mode=cfg.mode, band=eval_set, centre=centre, seed=eval_seed,
                                        power=tx_power_w(scenario), bandwidth_hz=float(scenario.bandwidth_hz),
                                        schemes=list(cfg.eval_schemes or []), policy_rate=rate, policy_ms=ms,
@@ -172,11 +172,6 @@ def evaluate_run(cfg: DictConfig, out: Path, label: str, eval_set, eval_seed: in
                           polish_solver=str(cfg.budget.eval_polish_solver),
                           polish_iters=int(cfg.budget.eval_polish_iters), estimates=estimates,
                           csi=cfg.get("csi"))
-
-
-def centre_count(channels) -> int:
-    """Channel realisations B of a (possibly wideband, B S rows) Channels."""
-    return realisations_of(channels)
 
 
 def search_precoder(cfg: DictConfig) -> str:
