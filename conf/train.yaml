@@ -15,7 +15,8 @@ antennas: 8       # M
 ris_elements: 64  # N_i
 tx_power_w: 10.0  # P_t [W]
 rician_k: 1.0     # K_H = K_g = K_w
-distance: 10.0    # d [m]
+distance: 10.0    # d [m] (the held-out evaluation distance)
+distance_range: null  # [lo, hi] m: train on fresh channels spread over the cell, e.g. [2,20] (evaluate checkpoint=... distances=[...])
 lr: 1.0e-3        # mu_a = mu_c
 seed: 0
 device: cpu

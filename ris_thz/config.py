@@ -87,10 +87,12 @@ class TrainConfig(PaperKnobs):
     logger: LoggerConfig = MISSING
     mode: str = "heldout"  # heldout (train on fresh channels, evaluate on unseen ones) | online
     num_envs: Optional[int] = None  # batched environments B; None -> 64 (heldout) / budget.eval_channels (online)
+    distance_range: Optional[list[float]] = None  # [lo, hi] m: fresh training channels spread over the cell (heldout)
     eval_schemes: list[str] = field(default_factory=lambda: ["zf_no_ris", "zf_wf", "wmmse", "method2", "align", "ao"])
     init: Optional[str] = None  # alias of env.init (random | method1 | method2); None keeps env.init
     resume: Optional[str] = None  # a run dir to continue
     out_dir: Optional[str] = None  # default: Hydra's run dir
+    overwrite: bool = False  # true: replace the run in out_dir (default: such a dir is refused)
     csi: CSIConfig = field(default_factory=csi_default)  # what the BS knows: the env observes the estimate
 
 
@@ -105,6 +107,7 @@ class EvaluateConfig(PaperKnobs):
     checkpoint: Optional[str] = None  # a training run dir or checkpoint file, for the `ddpg` scheme
     batch_size: int = 256  # channels solved at once
     out_dir: Optional[str] = None
+    overwrite: bool = False  # true: replace the results in out_dir (default: such a dir is refused)
 
 
 def resolve_device(device: str) -> torch.device:
@@ -485,6 +488,7 @@ def validate_train_config(cfg: DictConfig) -> None:
     _check_knobs(c, train=True)
     _check_scenario(c)
     c.number("num_envs", lo=1, integer=True, none=True)
+    _check_distance_range(c)
     for name in ("episodes", "episode_steps", "eval_channels", "eval_refine_steps", "checkpoint_interval"):
         c.number(f"budget.{name}", lo=1, integer=True)
     c.number("budget.eval_polish_iters", lo=0, integer=True)
@@ -505,6 +509,20 @@ def validate_train_config(cfg: DictConfig) -> None:
     _check_network(c)
     if not _check_wideband_apps(c, train=True):
         _check_schemes(c, "eval_schemes")
+
+
+def _check_distance_range(c: _Checks) -> None:
+    """``distance_range``: null or [lo, hi] with 0 < lo <= hi finite (m); heldout training only."""
+    value = c.value("distance_range")
+    if value is _ABSENT or value is None:
+        return
+    ok = (isinstance(value, list) and len(value) == 2
+          and all(isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v) for v in value)
+          and 0 < value[0] <= value[1])
+    if not ok:
+        c.fail("distance_range", "null or [lo, hi] with 0 < lo <= hi finite numbers (m)", value)
+    if c.value("mode") == "online":
+        c.fail("distance_range", "null with mode=online (the pool is fixed at `distance`)", value)
 
 
 def _check_agent(c: _Checks) -> None:
@@ -546,6 +564,7 @@ def _check_network(c: _Checks) -> None:
         c.number("network.layers", lo=1, integer=True)
         c.number("network.refine_steps", lo=0, integer=True)
         c.number("network.user_chains", lo=0, integer=True)
+        c.number("network.rate_steps", lo=0, integer=True)
         return
     c.integers("network.actor_hidden", lo=1)
     c.integers("network.critic_hidden", lo=1, min_len=2)

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import Optional
 
 from omegaconf import OmegaConf
 
@@ -17,6 +18,7 @@ class TopConfig:
     seed: int = 0
     device: str = "cpu"
     num_envs: int = 4
+    distance_range: Optional[list[float]] = None  # training over the cell (issue 22)
 
 
 def env_cfg(*, hops: int, users: int, antennas: int, n: int, num_envs: int, seed: int = 0, kind: str = "iid",

@@ -13,3 +13,4 @@ activation: relu
 layer_norm: true
 refine_steps: 3         # unrolled alignment steps after the heads (0 = pure one-pass network)
 user_chains: 5          # per-user alignment rounds whose gains steer the user selection (S3: 84 % -> 95 % of AO)
+rate_steps: 5           # unrolled sum-rate ascent steps at the end (serve several users where that pays; issue 22)

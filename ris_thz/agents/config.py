@@ -69,6 +69,11 @@ class GNNConfig:
         chain_rates: with ``user_chains``: also score every user's chain by the sum rate of ALL users at its
             phases (RZF precoder; K closed-form evaluations in the forward pass, the choice ``solve("align")``
             makes), appended as log(1 + C_k) to node k's input and, times a learned beta, to its selection score.
+        rate_steps: ``gnn`` only; unrolled sum-rate ascent steps at the end of the forward pass (0 = off): per step
+            and hop i, theta_i <- Proj_1(theta_i + softplus(mu_s) d_i / rms(d_i)), d_i the sum-rate direction at
+            fixed precoder (:func:`ris_thz.beamforming.alignment.sum_rate_direction`, wmmse3 F), mu_s learned
+            (starts at 1 rad-scale). Unlike the alignment steps it weighs every user by what it adds to the sum
+            rate, so the network can serve several users where that pays (deep-unfolded projected gradient).
     """
 
     name: str = "gnn"
@@ -82,6 +87,7 @@ class GNNConfig:
     refine_steps: int = 0
     user_chains: int = 0
     chain_rates: bool = False
+    rate_steps: int = 0
 
 
 @dataclass

@@ -46,7 +46,7 @@ from torch import nn
 from ..envs import unwrap
 from .config import GNNConfig
 from ..envs.layout import complex_to_features
-from ..beamforming.alignment import chain_sum_rates, hop_user_factor, user_alignment
+from ..beamforming.alignment import chain_sum_rates, hop_user_factor, sum_rate_direction, user_alignment
 from ..system import cascaded_channel, feasible_phases, tie_phases
 
 Tensor = torch.Tensor
@@ -78,9 +78,11 @@ def _as_config(cfg) -> GNNConfig:
         raise ValueError(f"gnn config activation: expected one of {sorted(_ACT)}, got {out.activation!r}")
     if out.arch == "mlp" and (int(out.refine_steps) or int(out.user_chains)):
         raise ValueError("gnn config: refine_steps / user_chains need arch='gnn' (they use the user selection)")
-    if int(out.refine_steps) < 0 or int(out.user_chains) < 0:
-        raise ValueError(f"gnn config: refine_steps and user_chains must be >= 0, got {out.refine_steps}, "
-                         f"{out.user_chains}")
+    if int(out.refine_steps) < 0 or int(out.user_chains) < 0 or int(out.rate_steps) < 0:
+        raise ValueError(f"gnn config: refine_steps, user_chains and rate_steps must be >= 0, got "
+                         f"{out.refine_steps}, {out.user_chains}, {out.rate_steps}")
+    if out.arch == "mlp" and int(out.rate_steps):
+        raise ValueError("gnn config: rate_steps needs arch='gnn'")
     if bool(out.chain_rates) and not int(out.user_chains):
         raise ValueError("gnn config chain_rates: needs user_chains >= 1 (it scores the users' chains)")
     if int(out.hidden) < 1 or int(out.layers) < 1:
@@ -211,11 +213,14 @@ class GNNPolicy(nn.Module):
             self.gain_beta = nn.Parameter(torch.tensor(10.0))
         if self.chain_rates:  # and += beta_C log(1 + C_k): start near align's "best chain by sum rate"
             self.rate_beta = nn.Parameter(torch.tensor(10.0))
+        self.rate_steps = int(cfg.rate_steps)
+        if self.rate_steps:  # softplus(mu_s) = 1 at the start: a ~1 rad step on the most-moved elements
+            self.rate_mu = nn.Parameter(torch.full((self.rate_steps,), 0.5413))
 
     def forward(self, td) -> Tensor:
         x_in, G = self.features(td)
         S_obs = self.observed
-        if self.refine_steps or self.user_chains:
+        if self.refine_steps or self.user_chains or self.rate_steps:
             H, g, w, noise = read_channels(td, self.I)
             snr = (self.features.power / noise.to(w.real.dtype)).sqrt().reshape(-1, 1, 1).to(w.dtype)
             if S_obs > 1:  # snr [B, 1, 1, 1] against [B, S_obs, K, .]
@@ -269,6 +274,8 @@ class GNNPolicy(nn.Module):
                 a = torch.softmax(score, -1).to(w.dtype).unsqueeze(-1)
                 thetas = [t + (a * c).sum(-2) for t, c in zip(thetas, chain_theta)]
             thetas = self._refine(H, g, w, thetas, score)
+        if self.rate_steps:
+            thetas = self._rate_ascent(H, g, w, thetas)
         parts += [complex_to_features(t, 1, self.layout) for t in thetas]
         return torch.cat(parts, -1)
 
@@ -292,6 +299,23 @@ class GNNPolicy(nn.Module):
                 if S_obs > 1:
                     new = new.reshape(-1, S_obs, new.shape[-1]).sum(1)
                 theta[i] = feasible_phases(new + keep[s].to(new.real.dtype) * theta[i], self.hardware, True)
+        return theta
+
+
+    def _rate_ascent(self, H, g, w, thetas):
+        """Unrolled sum-rate ascent (``rate_steps``, see :class:`GNNConfig`); wideband: the direction is summed
+        over the observed subcarrier rows (the band-rate direction of one frequency-flat profile)."""
+        S_obs = self.observed
+        tied = (lambda th: th) if S_obs == 1 else (lambda th: [tie_phases(t, S_obs) for t in th])  # noqa: E731
+        theta = [feasible_phases(t.to(w.dtype), self.hardware, True) for t in thetas]
+        mu = nn.functional.softplus(self.rate_mu)
+        for s in range(self.rate_steps):
+            for i in range(self.I):
+                d = sum_rate_direction(H, g, w, tied(theta), i)
+                if S_obs > 1:
+                    d = d.reshape(-1, S_obs, d.shape[-1]).sum(1)
+                d = d / d.abs().square().mean(-1, keepdim=True).sqrt().clamp_min(torch.finfo(d.real.dtype).tiny)
+                theta[i] = feasible_phases(theta[i] + mu[s].to(d.real.dtype) * d, self.hardware, True)
         return theta
 
 

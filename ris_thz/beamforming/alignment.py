@@ -22,6 +22,7 @@ import torch
 
 from ..system import cascaded_channel, feasible_phases, hop_factors, sum_rate
 from .linear import rzf
+from .wmmse import unrolled_wmmse
 
 Tensor = torch.Tensor
 
@@ -70,3 +71,33 @@ def chain_sum_rates(H: Sequence[Tensor], g: Tensor, w: Tensor, chains: Sequence[
     theta = [c.reshape(B * K, -1) for c in chains]
     h = cascaded_channel([rep(h_i) for h_i in H], rep(g), rep(w), theta)
     return sum_rate(h, rzf(h, 1.0, 1.0), 1.0).reshape(B, K)
+
+
+def sum_rate_direction(H: Sequence[Tensor], g: Tensor, w: Tensor, phases: Sequence[Tensor], hop: int,
+                       precoder_iters: int = 3) -> Tensor:
+    """The ascent direction of the sum rate (eq. sys_6) in the phases of hop ``hop`` at fixed precoder:
+    ln(2) dC/dtheta_i^* [B, N_i] (the conjugate-Wirtinger gradient; torch autograd stores twice it for a complex
+    leaf).
+
+    Channels in units of sigma_n / sqrt(P_t) (unit noise and power). F is ``precoder_iters`` unrolled WMMSE
+    steps from RZF at the current phases (:func:`~.wmmse.unrolled_wmmse`), held fixed for the derivative. With
+    a_kj = h_k f_j, T_k = sum_j |a_kj|^2 + 1 and I_k = T_k - |a_kk|^2, ln(2) C = sum_k ln T_k - ln I_k and
+    d|a_kj|^2 / dtheta^* = a_kj conj(G_k f_j) (h_k^T = theta_i^T G_k^(i) + const), so
+
+        ln(2) dC/dtheta_i^* = conj(sum_k G_k^(i) v_k),   v_k = sum_j conj(c_kj) f_j,
+        c_kj = a_kj (1 / T_k - [j != k] / I_k).
+
+    For one user with MRT this is the alignment step of :func:`user_alignment` (v = conj(h) scaled); with K users
+    it weighs every user's beam by what it adds to the sum rate and subtracts the interference it causes."""
+    h = cascaded_channel(H, g, w, phases)  # [B, K, M]
+    F = unrolled_wmmse(h, int(precoder_iters), 1.0, 1.0)  # [B, M, K]
+    a = h @ F  # [B, K, K]: a[k, j] = h_k f_j
+    p = a.abs().square()
+    total = p.sum(-1) + 1.0
+    interference = total - torch.diagonal(p, dim1=-2, dim2=-1)
+    K = a.shape[-1]
+    off = 1.0 - torch.eye(K, dtype=p.dtype, device=p.device)
+    c = a * (1.0 / total.unsqueeze(-1) - off / interference.unsqueeze(-1)).to(a.dtype)
+    v = c.conj() @ F.transpose(-2, -1).detach()  # [B, K, M]: v_k = sum_j conj(c_kj) f_j, F held fixed
+    G = hop_user_factor(H, g, phases, hop)  # [B, K, N_i, M]
+    return (G @ v.unsqueeze(-1)).squeeze(-1).sum(-2).conj()

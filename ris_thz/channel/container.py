@@ -126,3 +126,15 @@ class Channels(ChannelSizes):
             noise = noise[index]
         return Channels([h[index] for h in self.H], self.g[index], self.w[index], noise, dict(self.meta),
                         self.ris_hardware)
+
+
+def concat_channels(parts: Sequence[Channels]) -> Channels:
+    """The realisations of ``parts`` (same sizes, hardware and device) one after another along the batch: [sum B].
+    Noise powers become a [sum B] tensor; ``meta`` is the first part's."""
+    if not parts:
+        raise ValueError("parts: need at least one Channels to concatenate")
+    first = parts[0]
+    noise = torch.cat([p.noise_tensor() for p in parts])
+    return Channels([torch.cat([p.H[i] for p in parts]) for i in range(first.num_hops)],
+                    torch.cat([p.g for p in parts]), torch.cat([p.w for p in parts]), noise, dict(first.meta),
+                    first.ris_hardware)

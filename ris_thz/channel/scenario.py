@@ -14,13 +14,14 @@ Hops are processed in a loop over I (a handful); samples, users and elements are
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import torch
 
 from .absorption import ABSORPTION_MODELS, molecular_absorption
 from .config import as_scenario_config
-from .container import Channels
+from .container import Channels, concat_channels
 from .fading import carrier_phase, link_amplitude, rician_fading
 from .geometry import (
     PLACEMENTS,
@@ -221,6 +222,33 @@ def sample_channels(
         ch = _sample_geometric(cfg, int(batch_size), generator, device, dtype)
     ch.ris_hardware = hardware_from_scenario(cfg)  # the RIS elements the channels are served by (issue 12)
     return ch
+
+
+DISTANCE_GROUPS = 8  # distances drawn per call of sample_over_distances (each group shares one layout)
+
+
+def sample_over_distances(cfg, batch_size: int, distance_range, *, generator: torch.Generator | None = None,
+                          device=None, groups: int = DISTANCE_GROUPS) -> Channels:
+    """``batch_size`` realisations of ``cfg`` whose BS -> user-cluster distance d is uniform in ``distance_range``
+    = [lo, hi] m (training over the whole cell, issue 22).
+
+    The batch is split into min(B, ``groups``) consecutive groups; each group draws its own d ~ U[lo, hi] from
+    ``generator`` and is sampled at that distance exactly as :func:`sample_channels` would (chain placement:
+    the RISs move with d, as at an evaluation distance). One layout per group keeps the draw batched; over
+    many batches the distances cover [lo, hi] uniformly. ``meta["distances_m"]`` holds the d of every
+    realisation [B]."""
+    cfg = as_scenario_config(cfg)
+    lo, hi = (float(x) for x in distance_range)
+    n = int(batch_size)
+    count = max(1, min(n, int(groups)))
+    sizes = [n // count + (1 if j < n % count else 0) for j in range(count)]
+    rand_device = draw_device(generator, torch.device("cpu") if device is None else torch.device(device))
+    d = lo + (hi - lo) * torch.rand(count, generator=generator, device=rand_device, dtype=torch.float64)
+    parts = [sample_channels(dataclasses.replace(cfg, distance_m=float(dj)), size, generator=generator,
+                             device=device) for dj, size in zip(d.tolist(), sizes)]
+    out = concat_channels(parts)
+    out.meta["distances_m"] = torch.repeat_interleave(d.cpu(), torch.tensor(sizes))
+    return out
 
 
 def _sample_geometric(cfg, batch_size: int, generator, device, dtype) -> Channels:

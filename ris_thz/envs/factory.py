@@ -10,6 +10,7 @@ from omegaconf import DictConfig, OmegaConf
 from torchrl.envs import TransformedEnv
 
 from ..channel import Channels, sample_channels, tx_power_w
+from ..channel.scenario import sample_over_distances
 from ..runtime import GLIBC_MMAP_CEILING_BYTES, reuse_large_allocations
 from .config import EnvConfig
 from .ris_env import PoolSource, RISEnv, ScenarioSource
@@ -45,14 +46,18 @@ def scenario_power(scenario) -> float:
     return float(tx_power_w(scenario))
 
 
-def scenario_sampler(scenario, device):
-    """``sample(n, generator) -> Channels`` for a ScenarioConfig (:func:`ris_thz.channel.sample_channels`)."""
+def scenario_sampler(scenario, device, distance_range=None):
+    """``sample(n, generator) -> Channels`` for a ScenarioConfig (:func:`ris_thz.channel.sample_channels`);
+    with ``distance_range`` = [lo, hi] every draw spreads its distances over the range
+    (:func:`ris_thz.channel.scenario.sample_over_distances`: training over the whole cell)."""
+    if distance_range:
+        return lambda n, gen: sample_over_distances(scenario, n, distance_range, generator=gen, device=device)
     return lambda n, gen: sample_channels(scenario, n, generator=gen, device=device)
 
 
 def make_base_env(scenario=None, env_cfg: EnvConfig | None = None, *, batch_size: int, seed: int = 0,
                   device=None, channels: Channels | None = None, power: float | None = None, csi=None,
-                  estimates: Channels | None = None) -> RISEnv:
+                  estimates: Channels | None = None, distance_range=None) -> RISEnv:
     """The untransformed :class:`RISEnv` from a scenario (fresh channels) or a fixed ``channels`` pool.
     ``csi``: imperfect CSI (:class:`ris_thz.channel.csi.CSIConfig`, None = perfect); ``estimates``: with a
     pool, the BS's fixed estimate of every pool channel (then used instead of drawing one)."""
@@ -76,7 +81,7 @@ def make_base_env(scenario=None, env_cfg: EnvConfig | None = None, *, batch_size
             # geometric scenario's fixed LoS mean would add up in phase and the channel power would grow.
             raise ValueError("env.channel_process=gauss_markov: supported for scenario.kind=iid (zero-mean "
                              f"channels) only, got scenario.kind={scenario.kind!r}; use env.channel_process=static")
-        source = ScenarioSource(scenario_sampler(scenario, device), scenario.antennas, scenario.users,
+        source = ScenarioSource(scenario_sampler(scenario, device, distance_range), scenario.antennas, scenario.users,
                                 [scenario.ris_elements] * scenario.num_hops,
                                 scenario_power(scenario) if power is None else power)
         from ..channel.ris_hardware import hardware_from_scenario
@@ -114,13 +119,16 @@ def make_env(cfg, batch_size: int | None = None, device=None, *, channels: Chann
     device = device if device is not None else _get(cfg, "device", "cpu")
     batch_size = int(batch_size if batch_size is not None else (_get(cfg, "num_envs", None) or 1))
     csi = _get(cfg, "csi")  # imperfect CSI (ris_thz.channel.csi); None / nmse 0: perfect
+    distance_range = _get(cfg, "distance_range")  # training over the cell: fresh draws spread over [lo, hi] m
+    distance_range = list(distance_range) if distance_range else None
     base = make_base_env(scenario, env_cfg, batch_size=batch_size, seed=seed, device=device, channels=channels,
-                         csi=csi, estimates=estimates)
+                         csi=csi, estimates=estimates, distance_range=distance_range)
     if env_cfg.normalization == "observation_norm" and stats is None:
         norm_seed = env_cfg.norm_seed if env_cfg.norm_seed is not None else seed + NORM_SEED_OFFSET
         if scenario is not None:
             make_stats_env = lambda: make_base_env(scenario, env_cfg, batch_size=env_cfg.norm_samples,  # noqa: E731
-                                                   seed=norm_seed, device=device, power=base.power, csi=csi)
+                                                   seed=norm_seed, device=device, power=base.power, csi=csi,
+                                                   distance_range=distance_range)
         else:  # pool only: statistics of the pool itself
             make_stats_env = lambda: make_base_env(None, env_cfg, batch_size=env_cfg.norm_samples,  # noqa: E731
                                                    seed=norm_seed, device=device, channels=channels,

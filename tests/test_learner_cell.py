@@ -1,0 +1,130 @@
+"""Issue 22: the learner over the whole cell -- the sum-rate ascent direction (a brute-force autograd twin), the
+unrolled ascent steps of the GNN, training channels spread over a distance range (reproducible, covering it)."""
+
+from __future__ import annotations
+
+import math
+
+import pytest
+import torch
+
+from ris_thz.agents.gnn import make_gnn_actor
+from ris_thz.beamforming.alignment import sum_rate_direction
+from ris_thz.beamforming.wmmse import unrolled_wmmse
+from ris_thz.channel import make_generator
+from ris_thz.channel.config import ScenarioConfig
+from ris_thz.channel.scenario import sample_channels, sample_over_distances
+from ris_thz.envs import make_env
+from ris_thz.system import cascaded_channel, sum_rate
+
+from envcfg import env_cfg
+
+
+def _random_problem(B=3, K=4, M=5, Ns=(6, 7), seed=0):
+    gen = torch.Generator().manual_seed(seed)
+    c = lambda *s: torch.randn(*s, dtype=torch.complex128, generator=gen)  # noqa: E731
+    H, prev = [], M
+    for n in Ns:
+        H.append(c(B, n, prev))
+        prev = n
+    theta = [torch.exp(1j * 2 * math.pi * torch.rand(B, n, dtype=torch.float64, generator=gen)) for n in Ns]
+    return H, c(B, K, prev), c(B, K, M), theta
+
+
+@pytest.mark.parametrize("hop", [0, 1])
+def test_sum_rate_direction_is_the_wirtinger_gradient(hop):
+    """ln(2) dC/dtheta^* at fixed F against torch autograd of the sum rate (eq. sys_6), which stores
+    2 dL/dz^* for a real loss of a complex leaf; every element, both hops, K = 4 interfering users."""
+    H, g, w, theta = _random_problem()
+    F = unrolled_wmmse(cascaded_channel(H, g, w, theta), 3).detach()
+    leaf = [t.clone().requires_grad_(True) for t in theta]
+    (sum_rate(cascaded_channel(H, g, w, leaf), F, 1.0).sum() * math.log(2)).backward()
+    d = sum_rate_direction(H, g, w, theta, hop)
+    torch.testing.assert_close(d, leaf[hop].grad / 2, rtol=1e-9, atol=1e-12)
+
+
+def test_sum_rate_direction_single_user_is_the_alignment_direction():
+    """K = 1 with MRT-like WMMSE: the direction is parallel (per element, positive real factor) to the
+    alignment target conj(G conj(h)) of single-user alignment (Wu & Zhang 2019): a hand-derived special case."""
+    H, g, w, theta = _random_problem(K=1, Ns=(6,))
+    d = sum_rate_direction(H, g, w, theta, 0)
+    h = cascaded_channel(H, g, w, theta)[:, 0]  # [B, M]
+    G = (g[:, 0].unsqueeze(-1) * H[0])  # diag(g) H_1 [B, N, M]
+    target = (G @ h.conj().unsqueeze(-1)).squeeze(-1).conj()
+    ratio = d / target
+    torch.testing.assert_close(ratio.imag, torch.zeros_like(ratio.imag), atol=1e-9, rtol=0)
+    assert bool((ratio.real > 0).all())
+
+
+def test_rate_steps_raise_the_sum_rate_untrained():
+    """The unrolled ascent (rate_steps) on top of the same untrained network gives a higher mean sum rate on a
+    multi-user i.i.d. problem (the steps are an optimiser, not decoration); the policy still runs at another K."""
+    torch.manual_seed(0)
+    cfg = env_cfg(hops=1, users=4, antennas=4, n=16, num_envs=32, seed=3, kind="iid",
+                  normalization="none", keep_state=True, action_mode="phases", phases_precoder="wmmse3")
+    env = make_env(cfg)
+    td = env.reset()
+    rates = []
+    for steps in (0, 5):
+        torch.manual_seed(1)
+        actor = make_gnn_actor(env, dict(hidden=16, rate_steps=steps))
+        actor.eval()
+        with torch.no_grad():
+            action = actor(td.clone()).get("action")
+        from ris_thz.agents.exact import feasible_sum_rate
+
+        rates.append(float(feasible_sum_rate(env.base_env, action).mean()))
+    assert rates[1] > 1.05 * rates[0], rates
+    env6 = make_env(env_cfg(hops=1, users=6, antennas=4, n=16, num_envs=2, seed=4, kind="iid",
+                            normalization="none", keep_state=True, action_mode="phases", phases_precoder="rzf"))
+    assert actor(env6.reset()).get("action").shape == (2, env6.base_env.action_dim)
+
+
+def _cell():
+    return ScenarioConfig(num_hops=1, users=2, ris_elements=4, element_model="aperture", direct_blockage_db=40.0)
+
+
+def test_distance_range_draws_are_reproducible_and_cover_the_range():
+    """Seeded draws repeat exactly; the group distances of many draws are uniform on [2, 20] (KS distance to the
+    uniform CDF below the 1 % critical value 1.63 / sqrt(n)); the channels of a group are those of
+    sample_channels at that distance (the layout moves with d)."""
+    cfg = _cell()
+    a = sample_over_distances(cfg, 16, [2.0, 20.0], generator=make_generator(5))
+    b = sample_over_distances(cfg, 16, [2.0, 20.0], generator=make_generator(5))
+    torch.testing.assert_close(a.g, b.g, rtol=0, atol=0)
+    assert torch.equal(a.meta["distances_m"], b.meta["distances_m"])
+    gen = make_generator(6)
+    d = torch.cat([sample_over_distances(cfg, 8, [2.0, 20.0], generator=gen).meta["distances_m"].unique()
+                   for _ in range(40)]).sort().values
+    n = d.numel()
+    assert n >= 300 and float(d.min()) >= 2.0 and float(d.max()) <= 20.0
+    cdf = (d - 2.0) / 18.0
+    ks = float(torch.maximum((torch.arange(1, n + 1) / n - cdf).abs(), (cdf - torch.arange(n) / n).abs()).max())
+    assert ks < 1.63 / math.sqrt(n), ks
+    # a group of one channel is sample_channels at its distance, generator for generator
+    gen1, gen2 = make_generator(9), make_generator(9)
+    one = sample_over_distances(cfg, 1, [4.0, 8.0], generator=gen1)
+    d0 = float(one.meta["distances_m"][0])
+    torch.rand(1, generator=gen2, dtype=torch.float64)  # the distance draw
+    ref = sample_channels(ScenarioConfig(**{**_cell().__dict__, "distance_m": d0}), 1, generator=gen2)
+    torch.testing.assert_close(one.g, ref.g)
+    # far users get less: mean |g|^2 falls with the drawn distance (spreading loss, eq. sys_9)
+    far = sample_over_distances(cfg, 32, [15.0, 20.0], generator=make_generator(1))
+    near = sample_over_distances(cfg, 32, [2.0, 3.0], generator=make_generator(1))
+    assert float(near.w.abs().square().mean()) > 10 * float(far.w.abs().square().mean())
+
+
+def test_env_trains_over_the_distance_range():
+    cfg = env_cfg(hops=1, users=2, antennas=4, n=4, num_envs=16, seed=0, kind="geometric",
+                  scenario=dict(name="paper_aperture", element_model="aperture", direct_blockage_db=40.0),
+                  normalization="none", keep_state=True, action_mode="phases")
+    cfg.distance_range = [2.0, 20.0]
+    env = make_env(cfg)
+    g1 = env.reset().get(("channels", "g"))
+    fixed = env_cfg(hops=1, users=2, antennas=4, n=4, num_envs=16, seed=0, kind="geometric",
+                    scenario=dict(name="paper_aperture", element_model="aperture", direct_blockage_db=40.0),
+                    normalization="none", keep_state=True, action_mode="phases")
+    g0 = make_env(fixed).reset().get(("channels", "g"))
+    power = lambda g: torch.view_as_complex(g.contiguous()).abs().square().mean((-2, -1))  # noqa: E731
+    # fixed distance: one power level (up to fading); the range spans ~20 dB of spreading loss
+    assert float(power(g1).max() / power(g1).min()) > 10 * float(power(g0).max() / power(g0).min())
