@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
 import pytest
 import torch
 
@@ -350,3 +351,71 @@ def test_maxmin_function_api_any_power_scale():
     F, gamma, _ = maxmin_precoder(h, 4.0, 0.5)
     torch.testing.assert_close(power_of(F), torch.full((4,), 4.0, dtype=torch.float64))
     torch.testing.assert_close(sinr(h, F, 0.5).min(-1).values, gamma)
+
+
+# ---- hand-derived and typed references (issue 29) ----------------------------------------------------------------
+def test_water_filling_hand_derived_levels():
+    """p_k = max(0, mu - 1 / a_k), sum p_k = P, worked by hand: a = (1, 4), P = 1: mu = (1 + 1 + 1/4) / 2 = 9/8,
+    p = (1/8, 7/8); a = (10, 1, 0.1), P = 1: two users active (mu = (1 + 0.1 + 1) / 2 = 1.05 < 10), p = (0.95, 0.05, 0)."""
+    p = water_filling(torch.tensor([[1.0, 4.0]], dtype=torch.float64), 1.0)
+    torch.testing.assert_close(p, torch.tensor([[0.125, 0.875]], dtype=torch.float64))
+    p = water_filling(torch.tensor([[10.0, 1.0, 0.1]], dtype=torch.float64), 1.0)
+    torch.testing.assert_close(p, torch.tensor([[0.95, 0.05, 0.0]], dtype=torch.float64))
+
+
+def test_rzf_is_the_typed_mmse_formula():
+    """F = H^H (H H^H + (K sigma^2 / P) I)^{-1} scaled to tr(F F^H) = P (Peel, Hochwald, Swindlehurst 2005), in
+    numpy, for K < M and K > M."""
+    from ris_thz.beamforming.linear import rzf
+
+    for K, M in ((2, 4), (5, 3)):
+        h = torch.randn(3, K, M, dtype=C128, generator=make_generator(K))
+        P, noise = 2.0, 0.5
+        got = rzf(h, P, noise).numpy()
+        for b in range(3):
+            H = h[b].numpy()
+            F = H.conj().T @ np.linalg.inv(H @ H.conj().T + K * noise / P * np.eye(K))
+            np.testing.assert_allclose(got[b], F * np.sqrt(P / np.sum(np.abs(F) ** 2)), rtol=1e-10, atol=1e-12)
+
+
+def test_rcg_rzf_precoder_is_rzf_at_the_returned_phases():
+    """precoder="rzf", no WMMSE polish, no theta = 1 floor: F is the typed RZF formula at the returned phases, the
+    rate is the twin-computed one, and the ascent improved on its start."""
+    ch = iid(B=3, M=3, K=4, N=(6,), seed=4, dtype=C128)
+    bf = solve("rcg", ch, power=10.0, restarts=1, max_iters=15, precoder="rzf", polish_iters=0,
+               theta_one_floor=False, seed=0)
+    assert bf.info["precoder"] == "rzf"
+    h = cascaded_channel(ch.H, ch.g, ch.w, bf.phases).numpy()
+    for b in range(3):
+        F = h[b].conj().T @ np.linalg.inv(h[b] @ h[b].conj().T + 4 * 1.0 / 10.0 * np.eye(4))
+        np.testing.assert_allclose(bf.F[b].numpy(), F * np.sqrt(10.0 / np.sum(np.abs(F) ** 2)), rtol=1e-6,
+                                   atol=1e-9)
+        G = np.abs(h[b] @ bf.F[b].numpy()) ** 2
+        rate = sum(np.log2(1 + G[k, k] / (G[k].sum() - G[k, k] + 1.0)) for k in range(4))
+        assert float(bf.sum_rate[b]) == pytest.approx(rate, rel=1e-9)
+    assert bool((bf.history[-1] > bf.history[0] + 0.1).all())
+
+
+@pytest.mark.parametrize("opts", [dict(extrapolate=False), dict(restarts=3, keep=2, prune_after=1),
+                                  dict(restarts=2, prune_after=0), dict(phase_update="mm", max_iters=400)])
+def test_ao_options_reach_the_rank_one_optimum(opts):
+    """AO without extrapolation, keeping 2 restarts, never pruning, or with the MM phase step: every variant still
+    reaches the closed-form rank-one optimum M prod N_i^2 prod beta_i^2 (the options change the path, not the
+    answer)."""
+    B, M, P = 4, 4, 0.5
+    Ns, betas = (6, 5), (1e-3, 3e-2, 2e-2)
+    ch = _rank_one(B, M, Ns, betas)
+    bf = solve("ao", ch, power=P, **{"restarts": 1, "screen": 1, "max_iters": 200, "seed": 1, **opts})
+    bound = M * math.prod(n * n for n in Ns) * math.prod(b * b for b in betas)
+    gain = (2.0 ** bf.sum_rate - 1) * 1e-9 / P
+    assert (gain >= 0.99 * bound).all() and (gain <= bound * (1 + 1e-9)).all()
+    if opts.get("extrapolate") is False:
+        assert bf.info["accepted_extrapolations"] == 0
+
+
+def test_ao_argument_errors_name_the_option():
+    ch = iid(B=2, M=4, K=2, N=(4,))
+    for opts, key in ((dict(keep=0), "keep"), (dict(prune_after=-1), "prune_after"), (dict(max_iters=-1), "max_iters"),
+                      (dict(phase_update="newton"), "phase_update"), (dict(restarts=0), "restarts")):
+        with pytest.raises(ValueError, match=f"^{key}:"):
+            solve("ao", ch, power=1.0, **opts)

@@ -114,8 +114,11 @@ def test_ris_element_model_link_budgets(model, notes_db):
 def test_ris_element_model_broadside_closed_forms():
     iso = _ris_link_budget_db("isotropic", 0.0)
     lam = wavelength(120e9)
-    beta = los_gain(120e9, 10.0, molecular_absorption(120e9))
-    assert iso == pytest.approx(10 * math.log10(128**2 * beta**4), abs=1e-3)  # N^2 beta_1^2 beta_2^2
+    # beta = lambda / (4 pi d) e^{-kappa d / 2} typed by hand: lambda = c / f, kappa from the published 1.759 dB/km
+    # (Kokkoniemi et al. 2021 at 296 K, 50 % RH; 1 % of it moves this gain by 0.0007 dB)
+    kappa = 1.759 * math.log(10) / 1e4
+    beta = 299_792_458.0 / 120e9 / (4 * math.pi * 10.0) * math.exp(-0.5 * kappa * 10.0)
+    assert iso == pytest.approx(10 * math.log10(128**2 * beta**4), abs=2e-3)  # N^2 beta_1^2 beta_2^2
     # aperture: (4 pi A / lambda^2)^2 = (16 pi)^2 -> +34.03 dB; Tang cos^3: 8 * 16 pi -> +26.04 dB
     assert _ris_link_budget_db("aperture", 0.0) - iso == pytest.approx(20 * math.log10(16 * math.pi), abs=1e-3)
     assert _ris_link_budget_db("cos_q", 0.0) - iso == pytest.approx(10 * math.log10(8 * 16 * math.pi), abs=1e-3)

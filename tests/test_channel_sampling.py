@@ -4,6 +4,7 @@ import dataclasses
 import math
 from pathlib import Path
 
+import numpy as np
 import pytest
 import torch
 
@@ -11,7 +12,6 @@ from ris_thz.channel import (
     Channels,
     ScenarioConfig,
     as_scenario_config,
-    los_gain,
     make_generator,
     molecular_absorption,
     noise_power_w,
@@ -23,6 +23,13 @@ from ris_thz.channel import (
 from ris_thz.system import cascaded_channel
 
 CONF = Path(__file__).resolve().parents[1] / "conf"
+C0 = 299_792_458.0  # m/s
+
+
+def friis_amplitude(f_hz: float, d_m, kappa_per_m: float):
+    """The paper's per-hop LoS amplitude typed from eqs. modelthz2-3 (not the project's los_gain):
+    beta = c / (4 pi f d) e^{-kappa d / 2}."""
+    return C0 / (4 * math.pi * f_hz * d_m) * torch.exp(-0.5 * kappa_per_m * d_m)
 DEVICES = ["cpu", pytest.param("cuda", marks=pytest.mark.skipif(not torch.cuda.is_available(), reason="no CUDA"))]
 
 
@@ -98,7 +105,7 @@ def test_rank_one_closed_form(num_hops):
     layout = scenario_layout(cfg)
     nodes = torch.cat([layout.bs_position[None], layout.ris_centres, layout.user_centre[None]])
     hop_distances = (nodes[1:] - nodes[:-1]).norm(dim=-1)
-    beta = los_gain(cfg.frequency_hz, hop_distances, molecular_absorption(cfg.frequency_hz))
+    beta = friis_amplitude(cfg.frequency_hz, hop_distances, molecular_absorption(cfg.frequency_hz))
     closed = cfg.antennas * cfg.ris_elements ** (2 * num_hops) * float(beta.prod()) ** 2
     gain = h.abs().square().sum(-1)[:, 0]
     assert torch.allclose(gain, torch.full_like(gain, closed), rtol=1e-9)
@@ -117,7 +124,7 @@ def test_spherical_near_field_below_planar_closed_form():
     gain = float(cascaded_channel(ch.H, ch.g, ch.w, phases).abs().square().sum())
     nodes = torch.cat([scenario_layout(cfg).bs_position[None], scenario_layout(cfg).ris_centres,
                        scenario_layout(cfg).user_centre[None]])
-    beta = los_gain(cfg.frequency_hz, (nodes[1:] - nodes[:-1]).norm(dim=-1), molecular_absorption(120e9))
+    beta = friis_amplitude(cfg.frequency_hz, (nodes[1:] - nodes[:-1]).norm(dim=-1), molecular_absorption(120e9))
     closed = 8 * 128**2 * float(beta.prod()) ** 2
     assert 0.3 * closed < gain < closed
 
@@ -141,14 +148,42 @@ def test_element_models_change_gains_by_the_expected_order():
     assert float(amp["aperture"] / amp["isotropic"]) > 3  # 4 pi A / lambda^2 = 16 pi at broadside
 
 
+def numpy_scattered_power_ratio(cfg: ScenarioConfig, n: int = 50_000, seed: int = 0) -> float:
+    """E|NLoS|^2 / |LoS|^2 of the direct BS -> user link, by a numpy Monte Carlo of the paper's single-bounce rays
+    (eqs. modelthz4-5): scatterers uniform (in area) in the annulus d/2 <= r <= d around the link midpoint, each
+    ray's amplitude |gamma_TE(theta_i)| rho(theta_i) c / (4 pi f (d1 + d2)) e^{-kappa (d1 + d2) / 2} with the
+    specular incidence cos theta_i = sqrt((1 - u_dep . u_arr) / 2); the rays' phases are uniform (d1 + d2 spans
+    many wavelengths), so the powers of the num_scatterers rays add."""
+    lay = scenario_layout(cfg)
+    tx, rx = lay.bs_position.numpy(), lay.user_centre.numpy()
+    rng = np.random.default_rng(seed)
+    d, mid = np.linalg.norm(rx - tx), (tx + rx) / 2
+    r, a = 0.5 * d * np.sqrt(1 + 3 * rng.random(n)), 2 * np.pi * rng.random(n)
+    sc = mid + np.stack([r * np.cos(a), r * np.sin(a), 0 * r], -1)
+    l1, l2 = sc - tx, rx - sc
+    d1, d2 = np.linalg.norm(l1, axis=-1), np.linalg.norm(l2, axis=-1)
+    cos = np.sqrt(np.clip((1 - ((l1 / d1[:, None]) * (l2 / d2[:, None])).sum(-1)) / 2, 0, 1))
+    root = np.sqrt(complex(cfg.scatterer_refractive_index, -cfg.scatterer_extinction) ** 2 - (1 - cos ** 2))
+    f, kappa = cfg.frequency_hz, molecular_absorption(cfg.frequency_hz)
+    rho = np.exp(-8 * np.pi ** 2 * f ** 2 * cfg.scatterer_roughness_m ** 2 * cos ** 2 / C0 ** 2)
+    amp = np.abs((cos - root) / (cos + root)) * rho * C0 / (4 * np.pi * f * (d1 + d2)) * np.exp(-0.5 * kappa * (d1 + d2))
+    beta = C0 / (4 * np.pi * f * d) * np.exp(-0.5 * kappa * d)
+    return float(cfg.num_scatterers * (amp ** 2).mean() / beta ** 2)
+
+
 def test_multiray_adds_weaker_scattered_rays():
     cfg = small(num_hops=1, users=2, small_scale="multiray", num_scatterers=4, dtype="complex128", user_spread_m=0.0)
     los = sample_channels(dataclasses.replace(cfg, num_scatterers=0), 200, generator=make_generator(0))
     ray = sample_channels(cfg, 200, generator=make_generator(0))
-    for with_rays, los_only in ((ray.H[0], los.H[0]), (ray.g, los.g), (ray.w, los.w)):
+    for with_rays, los_only in ((ray.H[0], los.H[0]), (ray.g, los.g)):
         scattered_db = 10 * math.log10(float((with_rays - los_only).abs().square().mean()
                                              / los_only.abs().square().mean()))
         assert -20 < scattered_db < -2  # 4 rays, each loses Fresnel/roughness and travels further
+    # the direct link against the numpy twin of the ray model (-5.9 dB here): 200 x 2 independent scatterer sets
+    # of 4 rays, relative std of the sample mean ~5-8 % (|sum of 4 random-phase rays|^2 fluctuates by ~100 % per
+    # set), so +-1 dB (26 %) is > 3 sigma; a ray spread over d1 d2 instead of d1 + d2 is -14 dB off
+    measured = float((ray.w - los.w).abs().square().mean() / los.w.abs().square().mean())
+    assert 10 * math.log10(measured) == pytest.approx(10 * math.log10(numpy_scattered_power_ratio(cfg)), abs=1.0)
     # rays of different samples differ (scatterers are drawn per sample)
     assert not torch.allclose(ray.H[0][0], ray.H[0][1])
 

@@ -65,6 +65,20 @@ def test_gaussian_error_has_the_configured_nmse_per_link_and_is_unbiased():
     assert est.noise_power is ch.noise_power  # the BS knows sigma^2
 
 
+@pytest.mark.parametrize("model", ["gaussian", "cascaded"])
+def test_no_ris_estimate_has_only_the_direct_links_error(model):
+    """I = 0: no hop and no user factor to corrupt, only w_k gets the error, NMSE ``nmse`` per user (ratio within
+    5 / sqrt(n), n the entries: |CN(0,1)|^2 has unit variance)."""
+    nmse, B = 0.1, 512
+    ch = channels_of(aperture(hops=0, users=2, antennas=8), B)
+    _, est = estimate_channels(ch, nmse, model, csi_generator(5))
+    assert est.H == [] and est.g is ch.g
+    for k in range(2):
+        err = est.w[:, k] - ch.w[:, k]
+        ratio = float(err.abs().square().sum() / ch.w[:, k].abs().square().sum()) / nmse
+        assert abs(ratio - 1) < 5 / math.sqrt(err.numel()), ratio
+
+
 def brute_cascaded(H: list[torch.Tensor], g: torch.Tensor) -> torch.Tensor:
     """The full cascaded tensor of every user, G_k[n_2, n_1, m] = g_k[n_2] H_2[n_2, n_1] H_1[n_1, m] (I = 2):
     h_k^T = sum_{n_2, n_1} theta_2[n_2] theta_1[n_1] G_k[n_2, n_1, :]. Returns [B, K, N_2 N_1 M]."""

@@ -95,7 +95,16 @@ def test_solvers_on_the_preset():
     rates = {name: solve(name, ch, power=power, generator=make_generator(1)).sum_rate for name in ("zf_wf", "ao")}
     for name, rate in rates.items():
         assert rate.shape == (4,) and bool(torch.isfinite(rate).all()) and bool((rate > 0).all()), name
-    assert bool((rates["ao"] >= rates["zf_wf"] - 1e-3).all())  # ao starts from theta = 1 and only improves
+    # AO's theta = 1 floor makes ao >= zf_wf hold by construction; what can fail: N = 4 elements buy a real gain
+    # on average (measured +5.4 bit/s/Hz over these 4 channels at 30 dB), and the rate is the SINR formula's for
+    # the returned (F, theta)
+    assert float((rates["ao"] - rates["zf_wf"]).mean()) > 2.0
+    bf = solve("ao", ch, power=power, generator=make_generator(1))
+    h = ch.g @ (bf.phases[0][..., None] * ch.H[0])  # w = 0: the RIS path alone
+    G = (h @ bf.F).abs().square().double()
+    sig = torch.diagonal(G, dim1=-2, dim2=-1)
+    torch.testing.assert_close(bf.sum_rate.double(), torch.log2(1 + sig / (G.sum(-1) - sig + 1.0)).sum(-1),
+                               rtol=1e-5, atol=0)
     with pytest.raises(ValueError, match="direct"):  # no RIS and no direct link: nothing to zero-force
         solve("zf_no_ris", ch, power=power)
 

@@ -11,19 +11,17 @@ import torch
 
 from ris_thz.channel import (
     ScenarioConfig,
-    absorption_coefficient,
     carrier_phase,
     link_geometry,
-    los_gain,
     sample_channels,
     scenario_layout,
-    scenario_noise_power_w,
     validate_scenario,
     wavelength,
 )
 from ris_thz.experiments import calibrate
 
 torch.set_num_threads(1)
+C0 = 299_792_458.0  # m/s
 
 
 def ends(num_hops: int, **kw) -> ScenarioConfig:
@@ -78,9 +76,10 @@ def test_ends_gain_is_broadside_on_both_end_links():
     ch = sample_channels(cfg, 1, generator=torch.Generator().manual_seed(0))
     G = 4 * math.pi * cfg.element_spacing_wl ** 2  # aperture gain at broadside, one side
     kappa = ch.meta["kappa_per_m"]
-    assert float(ch.H[0].abs().mean()) == pytest.approx(los_gain(cfg.frequency_hz, 1.0, kappa) * math.sqrt(G), rel=1e-6)
-    assert float(ch.H[1].abs().mean()) == pytest.approx(los_gain(cfg.frequency_hz, 12.0, kappa) * G, rel=1e-6)
-    assert float(ch.g.abs().mean()) == pytest.approx(los_gain(cfg.frequency_hz, 1.0, kappa) * math.sqrt(G), rel=1e-6)
+    beta = lambda d: C0 / (4 * math.pi * cfg.frequency_hz * d) * math.exp(-0.5 * kappa * d)  # noqa: E731 (eq. modelthz2)
+    assert float(ch.H[0].abs().mean()) == pytest.approx(beta(1.0) * math.sqrt(G), rel=1e-6)
+    assert float(ch.H[1].abs().mean()) == pytest.approx(beta(12.0) * G, rel=1e-6)
+    assert float(ch.g.abs().mean()) == pytest.approx(beta(1.0) * math.sqrt(G), rel=1e-6)
 
 
 def test_new_keys_are_validated():
@@ -133,12 +132,15 @@ def test_extra_loss_is_a_noise_figure_on_every_path():
 
 
 def test_single_user_direct_snr_matches_the_closed_form():
-    """No RIS: SNR = P_t M beta(d)^2 / sigma^2 (MRT over M antennas, far field), here 10 W, M = 8, 882 m."""
+    """No RIS: SNR = P_t M beta(d)^2 / sigma^2 (MRT over M antennas, far field), typed by hand: 10 W = 40 dBm,
+    M = 8, FSPL 74.03 + 20 log10 d dB at 0.12 THz, absorption 1.759 dB/km (Kokkoniemi, the preset's 296 K / 50 %),
+    noise -174 dBm/Hz + 10 log10(12 GHz) = -73.21 dBm. The notes' reference: 28.2 dB at 10 m."""
     sc = calibrate.preset("paper", num_hops=0)
-    d = 882.0
-    beta = los_gain(sc.frequency_hz, d, absorption_coefficient(sc))
-    want = 10 * math.log10(sc.tx_power_w * 8 * beta ** 2 / scenario_noise_power_w(sc))
-    assert calibrate.single_user_snr_db(sc, d) == pytest.approx(want, abs=1e-3)
+    assert sc.noise_figure_db == 0.0 and sc.tx_power_w == 10.0 and sc.antennas == 8
+    for d in (10.0, 882.0):
+        want = 40.0 + 10 * math.log10(8) - (74.03 + 20 * math.log10(d)) - 1.759 * d / 1e3 - (-174 + 10 * math.log10(12e9))
+        assert calibrate.single_user_snr_db(sc, d) == pytest.approx(want, abs=0.02)
+    assert calibrate.single_user_snr_db(sc, 10.0) == pytest.approx(28.2, abs=0.05)
     assert calibrate.snr_threshold_db() == pytest.approx(-12.26, abs=0.005)
 
 

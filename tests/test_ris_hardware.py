@@ -10,6 +10,7 @@ from __future__ import annotations
 import itertools
 import math
 
+import numpy as np
 import pytest
 import torch
 
@@ -90,20 +91,34 @@ def test_default_hardware_is_the_unit_modulus_projection_bit_for_bit():
     assert element_candidates(IDEAL) is None
 
 
+def paper_beta(psi, beta_min=0.2, phi=0.43 * math.pi, alpha=1.6):
+    """beta(psi) = (1 - beta_min) ((sin(psi - phi) + 1) / 2)^alpha + beta_min, typed from Abeywickrama et al.,
+    IEEE TCOM 2020, eq. (5) (numpy, independent of ris_thz.system.practical_amplitude)."""
+    return (1 - beta_min) * ((np.sin(psi - phi) + 1) / 2) ** alpha + beta_min
+
+
+def numpy_realised(theta: np.ndarray, bits: int, practical: bool, **params) -> np.ndarray:
+    """The coefficient an element realises: psi = 2 pi m / 2^b with m the nearest level to arg(theta) (b > 0; psi =
+    arg theta for b = 0), times beta(psi) for the practical element."""
+    psi = np.angle(theta)
+    if bits:
+        L = 2 ** bits
+        psi = 2 * np.pi * (np.round(psi * L / (2 * np.pi)) % L) / L
+    return (paper_beta(psi, **params) if practical else 1.0) * np.exp(1j * psi)
+
+
 @pytest.mark.parametrize("hw", [RISHardware(phase_bits=2), RISHardware(amplitude="practical"),
-                                RISHardware(phase_bits=3, amplitude="practical")])
+                                RISHardware(phase_bits=3, amplitude="practical"),
+                                RISHardware(phase_bits=1, amplitude="practical", beta_min=0.5, phi_rad=0.1,
+                                            alpha=3.0)])
 def test_feasible_phases_realised_coefficient(hw):
-    theta = crandn(5, 40, gen=make_generator(2)) * 3.0
+    theta = crandn(5, 40, gen=make_generator(2), dtype=torch.complex128) * 3.0
     c = feasible_phases(theta, hw)
+    want = numpy_realised(theta.numpy(), hw.phase_bits, hw.amplitude == "practical", beta_min=hw.beta_min,
+                          phi=hw.phi_rad, alpha=hw.alpha)
+    np.testing.assert_allclose(c.numpy(), want, rtol=0, atol=1e-12)
     # idempotent, only arg(theta) counts (exactly on a b-bit grid; to rounding for continuous phases)
-    torch.testing.assert_close(feasible_phases(c, hw), c, atol=0 if hw.phase_bits else 1e-6, rtol=0)
-    psi = torch.angle(quantise_phase(theta, hw.phase_bits))
-    beta = practical_amplitude(psi, hw.beta_min, hw.phi_rad, hw.alpha) if hw.amplitude == "practical" else 1.0
-    torch.testing.assert_close(c.abs(), torch.ones_like(psi) * beta, atol=1e-6, rtol=0)
-    torch.testing.assert_close(torch.angle(c / quantise_phase(theta, hw.phase_bits)), torch.zeros_like(psi),
-                               atol=1e-6, rtol=0)
-    if hw.phase_bits:
-        assert on_grid(c, hw)
+    torch.testing.assert_close(feasible_phases(c, hw), c, atol=0 if hw.phase_bits else 1e-12, rtol=0)
 
 
 def test_hardware_config_validation_names_the_key():
@@ -282,13 +297,52 @@ def test_solver_outputs_on_the_hardware_grid_and_scored_with_it(small_channels, 
     torch.testing.assert_close(bf.sum_rate, sum_rate(h, bf.F, 1.0), atol=1e-5, rtol=1e-5)
 
 
-def test_rcg_discrete_never_below_rcg(small_channels):
-    import dataclasses
+def test_rcg_discrete_reaches_the_exhaustive_discrete_optimum():
+    """N = 4, b = 1, one user (MRT optimal): rcg_discrete's rate is the best of the 16 phase vectors (brute force,
+    scored by the closed form log2(1 + P ||h||^2 / sigma^2)); b = 2 with the practical amplitude (256 vectors of
+    coefficients beta(psi) e^{j psi} typed from the paper): never above that optimum (the local search may stop
+    below it: measured up to 0.13 bit/s/Hz on one of the 4 channels, under 5 % on average)."""
+    gen = make_generator(12)
+    B, N, M = 4, 4, 2
+    H, g, w = crandn(B, N, M, gen=gen), crandn(B, 1, N, gen=gen), crandn(B, 1, M, gen=gen) * 0.3
+    for hw in (RISHardware(phase_bits=1), RISHardware(phase_bits=2, amplitude="practical")):
+        ch = Channels(H=[H], g=g, w=w, noise_power=1.0, ris_hardware=hw)
+        bf = solve("rcg_discrete", ch, power=1.0, seed=0, restarts=4, max_iters=20)
+        L = 2 ** hw.phase_bits
+        coeff = torch.from_numpy(numpy_realised(np.exp(2j * np.pi * np.arange(L) / L), hw.phase_bits,
+                                                hw.amplitude == "practical")).to(torch.complex64)
+        theta = coeff[torch.tensor(list(itertools.product(range(L), repeat=N)))]  # [L^N, N]
+        T = theta.shape[0]
+        h = cascaded_channel([H.repeat_interleave(T, 0)], g.repeat_interleave(T, 0), w.repeat_interleave(T, 0),
+                             [theta.repeat(B, 1)])
+        best = torch.log2(1 + h.abs().square().sum((-2, -1))).view(B, T).max(-1).values
+        if hw.amplitude == "ideal":
+            torch.testing.assert_close(bf.sum_rate, best, atol=1e-4, rtol=1e-4)
+        else:
+            assert bool((bf.sum_rate <= best + 1e-4).all()) and float(bf.sum_rate.mean() / best.mean()) > 0.95
 
-    ch = dataclasses.replace(small_channels, ris_hardware=RISHardware(phase_bits=1))
-    a = solve("rcg", ch, power=10.0, seed=0, max_iters=15, restarts=2)
-    b = solve("rcg_discrete", ch, power=10.0, seed=0, max_iters=15, restarts=2)
-    assert bool((b.sum_rate >= a.sum_rate - 1e-4).all())
+
+@pytest.mark.parametrize("n", [1, 2])
+def test_rcg_practical_amplitude_reaches_the_grid_optimum(n):
+    """Continuous phases with the practical amplitude, one user, one antenna, N = 1 or 2 elements plus a direct
+    link: the sum rate log2(1 + |w + sum_n beta(psi_n) e^{j psi_n} c_n|^2) maximised over a 0.5-degree grid of
+    (psi_1, psi_2) with beta typed from the paper. rcg (which ascends that objective with beta inside) must reach
+    it within the grid's resolution (~1e-5 here): an objective with the wrong beta (phi and alpha swapped) stops
+    1e-3 to 1e-2 below it."""
+    gen = make_generator(5)
+    B = 4
+    H, g = crandn(B, n, 1, gen=gen, dtype=torch.complex128), crandn(B, 1, n, gen=gen, dtype=torch.complex128)
+    w = crandn(B, 1, 1, gen=gen, dtype=torch.complex128) * 0.7
+    ch = Channels(H=[H], g=g, w=w, noise_power=1.0, ris_hardware=RISHardware(amplitude="practical"))
+    bf = solve("rcg", ch, power=1.0, seed=0, restarts=1, max_iters=100, precoder="joint")
+    psi = np.linspace(-np.pi, np.pi, 721)[:-1]
+    grids = np.meshgrid(*([psi] * n), indexing="ij")
+    c = (g[:, 0, :] * H[:, :, 0]).numpy()  # [B, n] cascaded gain of each element
+    best = []
+    for b in range(B):
+        h = w[b, 0, 0].item() + sum(paper_beta(p) * np.exp(1j * p) * c[b, i] for i, p in enumerate(grids))
+        best.append(np.log2(1 + np.abs(h) ** 2).max())
+    np.testing.assert_allclose(bf.sum_rate.numpy(), np.array(best), rtol=0, atol=1e-4)
 
 
 # ---- the env and the learners ---------------------------------------------------------------------------
@@ -385,14 +439,18 @@ def test_hardware_assessor_against_the_sinc_squared_reference(tmp_path):
 @pytest.mark.parametrize("hw", [RISHardware(phase_bits=2), RISHardware(amplitude="practical"),
                                 RISHardware(phase_bits=1, amplitude="practical")])
 def test_straight_through_gradient_is_that_of_the_continuous_map(hw):
-    """d/dtheta of the straight-through output = d/dtheta of beta(arg theta) theta / |theta| (continuous phase)."""
-    theta = crandn(3, 7, gen=make_generator(8)).requires_grad_(True)
-    weight = crandn(3, 7, gen=make_generator(9))
+    """d/dtheta of the straight-through output = the gradient of the continuous-phase map
+    beta(arg theta) theta / |theta|, here by central finite differences of a numpy version of that map (beta typed
+    from the paper): torch's gradient of a real L w.r.t. complex theta = x + jy is dL/dx + j dL/dy."""
+    theta = crandn(3, 7, gen=make_generator(8), dtype=torch.complex128).requires_grad_(True)
+    weight = crandn(3, 7, gen=make_generator(9), dtype=torch.complex128)
     (feasible_phases(theta, hw, straight_through=True) * weight).real.sum().backward()
-    got = theta.grad.clone()
-    theta.grad = None
-    unit = project_unit_modulus(theta)
-    cont = unit * practical_amplitude(unit.angle(), hw.beta_min, hw.phi_rad, hw.alpha) if hw.amplitude == "practical" \
-        else unit
-    (cont * weight).real.sum().backward()
-    torch.testing.assert_close(got, theta.grad, atol=1e-6, rtol=1e-5)
+    x, wt = theta.detach().numpy(), weight.numpy()
+    practical = hw.amplitude == "practical"
+
+    def loss(z):  # elementwise: the perturbation of every entry at once gives every partial derivative
+        return ((paper_beta(np.angle(z)) if practical else 1.0) * z / np.abs(z) * wt).real
+
+    eps = 1e-6
+    fd = (loss(x + eps) - loss(x - eps)) / (2 * eps) + 1j * (loss(x + 1j * eps) - loss(x - 1j * eps)) / (2 * eps)
+    np.testing.assert_allclose(theta.grad.numpy(), fd, rtol=1e-6, atol=1e-7)

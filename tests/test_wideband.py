@@ -6,6 +6,7 @@ from __future__ import annotations
 import dataclasses
 import math
 
+import numpy as np
 import pytest
 import torch
 
@@ -122,6 +123,61 @@ def test_aperture_element_gain_scales_with_frequency():
     ratio = (ap.H[0][:, 0, 0].abs() / iso.H[0][:, 0, 0].abs()).double()
     f = subcarrier_frequencies(120e9, 24e9, 16)
     assert torch.allclose(ratio / ratio[0], f / f[0], rtol=1e-5)
+
+
+def test_aperture_link_amplitude_per_subcarrier_is_the_hand_closed_form():
+    """BS -> RIS at broadside (the RIS faces the BS, planar wavefront): an element of side s lambda_c has gain
+    4 pi (s lambda_c)^2 / lambda_s^2 at f_s, so |H_s| = lambda_s / (4 pi d) sqrt(4 pi) s lambda_c / lambda_s
+    e^{-kappa_s d / 2} = s c / (2 sqrt(pi) f_c d) e^{-kappa_s d / 2}: the spreading loss's f cancels the gain's."""
+    cfg = los_single_user(element_model="aperture", wavefront="planar", subcarriers=4)
+    ch = sample_channels(cfg, 1, generator=make_generator(0))
+    lay = scenario_layout(cfg)
+    d = float((lay.ris_centres[0] - lay.bs_position).norm())
+    kappa = torch.tensor(ch.meta["kappa_per_m"], dtype=torch.float64)
+    want = cfg.element_spacing_wl * SPEED_OF_LIGHT / (2 * math.sqrt(math.pi) * cfg.frequency_hz * d) \
+        * torch.exp(-0.5 * kappa * d)
+    torch.testing.assert_close(ch.H[0][:, :, 0].abs().double(), want[:, None].expand(4, 64), rtol=1e-5, atol=0)
+
+
+@pytest.mark.parametrize("link", ["w", "g"])
+def test_nlos_keeps_its_excess_delay_phase_and_amplitude_across_the_band(link):
+    """One tap (no delay spread), pure NLoS (K = 0): the draw at f_s is the carrier's draw X times
+    e^{-j 2 pi (f_s - f_c) d / c} (d the element pair's LoS distance: the taps are excess delays after it) and the
+    large-scale amplitude ratio, f_c / f_s e^{-(kappa_s - kappa_c) d / 2} for the isotropic direct link and
+    e^{-(kappa_s - kappa_c) d / 2} for the aperture RIS -> user link (element gain ~ f^2 against spreading ~ 1/f^2).
+    d from the layout's positions (spherical wavefront), the phase typed from the module's model."""
+    aperture = link == "g"
+    cfg = los_single_user(ris_elements=4, subcarriers=8, blockage_probability=0.0, rician_k_w=0.0, rician_k_g=0.0,
+                          delay_spread_s=0.0, dtype="complex128",
+                          element_model="aperture" if aperture else "isotropic", ris_facing="bisector")
+    band, centre = sample_wideband(cfg, 2, generator=make_generator(0))
+    lay = scenario_layout(cfg)
+    f = subcarrier_frequencies(cfg.frequency_hz, cfg.bandwidth_hz, 8)
+    if aperture:
+        d = (lay.user_centre - lay.ris_elements(0)).norm(dim=-1)  # [N]
+        ratio = band.g[:, 0, :].view(2, 8, 4) / centre.g[:, 0, :].unsqueeze(1)
+    else:
+        d = (lay.user_centre - lay.bs_position).norm(dim=-1).view(1)
+        ratio = band.w[:, 0, :].view(2, 8, 1) / centre.w[:, 0, :].unsqueeze(1)
+    df = (f - cfg.frequency_hz)[:, None]
+    phase = torch.polar(torch.ones_like(df * d), -2 * math.pi * ((df * d / SPEED_OF_LIGHT) % 1.0))
+    torch.testing.assert_close(ratio / ratio.abs(), phase.expand_as(ratio), rtol=0, atol=1e-9)
+    dk = (molecular_absorption(f) - molecular_absorption(cfg.frequency_hz))[:, None]
+    amp = torch.exp(-0.5 * dk * d) * (1.0 if aperture else cfg.frequency_hz / f[:, None])
+    torch.testing.assert_close(ratio.abs(), amp.expand_as(ratio), rtol=1e-9, atol=0)
+
+
+def test_extra_loss_db_scales_every_user_link_on_every_subcarrier():
+    """scenario.extra_loss_db = 20 dB on the wideband path: g and w x 10^(-20/20) = 0.1 on every subcarrier, the
+    RIS chain H untouched (the same draws otherwise)."""
+    cfg = ScenarioConfig(num_hops=1, ris_elements=8, users=2, antennas=2, subcarriers=4, delay_spread_s=1e-9,
+                         dtype="complex128")
+    a = sample_channels(cfg, 2, generator=make_generator(3))
+    b = sample_channels(dataclasses.replace(cfg, extra_loss_db=20.0), 2, generator=make_generator(3))
+    assert b.meta["subcarriers"] == 4
+    torch.testing.assert_close(b.g, 0.1 * a.g, rtol=1e-12, atol=0)
+    torch.testing.assert_close(b.w, 0.1 * a.w, rtol=1e-12, atol=0)
+    assert torch.equal(b.H[0], a.H[0])
 
 
 def test_tap_profile_and_correlation_match_the_closed_form():
@@ -256,22 +312,69 @@ def test_flat_channel_gives_the_narrowband_rate_for_any_subcarrier_count():
     assert torch.allclose(rate, ao.sum_rate, rtol=1e-6)
 
 
+def numpy_band_rate(band, phases_rows, F) -> np.ndarray:
+    """(1 / S) sum_s sum_k log2(1 + SINR_ks) of (phases per row, F per row) on a wideband Channels, one row and
+    one user at a time with explicit diagonal matrices (eqs. sys_1, sys_3, sys_6): the test's own twin."""
+    S = band.meta["subcarriers"]
+    H = [h.numpy().astype(complex) for h in band.H]
+    g, w, F = band.g.numpy().astype(complex), band.w.numpy().astype(complex), F.numpy().astype(complex)
+    th = [t.numpy().astype(complex) for t in phases_rows]
+    rows, K, _ = w.shape
+    rates = np.zeros(rows)
+    for r in range(rows):
+        chain = H[0][r]
+        for i in range(1, len(H)):
+            chain = H[i][r] @ np.diag(th[i - 1][r]) @ chain
+        h = g[r] @ np.diag(th[-1][r]) @ chain + w[r]  # [K, M]
+        G = np.abs(h @ F[r]) ** 2
+        for k in range(K):
+            rates[r] += np.log2(1 + G[k, k] / (G[k].sum() - G[k, k] + band.noise_power))
+    return rates.reshape(-1, S).mean(1)
+
+
 def test_designs_order_on_a_squinting_band():
-    """centre design <= wideband AO (it starts there and never ends below it) <= per-subcarrier phases, and the
-    shared precoder never beats OFDM for the centre design's phases."""
-    cfg, band, centre = small_band(S=4)
-    rate = {d: solve_wideband(band, centre, power=10.0, design=d, seed=0)["rate"]
-            for d in ("center", "wideband", "per_subcarrier")}
-    shared = solve_wideband(band, centre, power=10.0, design="center", precoder="shared", seed=0)["rate"]
-    assert bool((rate["wideband"] >= rate["center"] - 1e-5).all())
-    more = solve_wideband(band, centre, power=10.0, design="wideband", seed=0, extra_starts=(0, 3))["rate"]
-    assert bool((more >= rate["wideband"] - 1e-5).all())  # the best of more starts per channel
-    assert float(rate["per_subcarrier"].mean()) >= float(rate["wideband"].mean()) - 1e-3
-    assert bool((rate["center"] >= shared - 1e-5).all())
+    """One user, one antenna, 64-element LoS RIS over 24 GHz: the coherent bound is the closed form
+    mean_s log2(1 + P (sum_n |g_sn H_sn|)^2 / sigma^2) (all element terms in phase on every subcarrier). A
+    frequency-selective RIS (per subcarrier AO) and the true-time-delay RIS reach it; a frequency-flat one cannot:
+    the centre design loses the band edges to squint and the wideband AO recovers part of that (none of these
+    orderings holds by construction; measured: centre 1.63, wideband 1.88, bound 3.17 bit/s/Hz)."""
+    cfg = los_single_user(subcarriers=4)
+    band, centre = sample_wideband(cfg, 1, generator=make_generator(0))
+    P = 1e5
+    coherent = (band.g[:, 0, :] * band.H[0][:, :, 0]).abs().sum(-1).double()
+    bound = float(torch.log2(1 + P * coherent ** 2 / band.noise_power).mean())
+    out = {d: solve_wideband(band, centre, power=P, design=d, seed=0) for d in ("center", "wideband", "per_subcarrier")}
+    rate = {d: float(o["rate"]) for d, o in out.items()}
+    rate["ttd"] = float(solve_wideband(band, centre, power=P, design="center", ris_ttd=True, seed=0)["rate"])
+    assert rate["per_subcarrier"] == pytest.approx(bound, rel=1e-4)
+    assert rate["ttd"] == pytest.approx(bound, rel=1e-3)  # N = 64: residual TTD gain error < 1e-3 (squint test)
+    assert rate["center"] + 0.1 < rate["wideband"] < bound - 0.5
+    for d in ("center", "wideband"):  # the reported band rate is the twin's for the returned phases and F
+        o = out[d]
+        assert float(o["rate"]) == pytest.approx(numpy_band_rate(band, o["phases_rows"], o["F"])[0], rel=1e-5)
+    # M = K = 1: one shared precoder is as good as one per subcarrier (a scalar of modulus sqrt(P))
+    shared = solve_wideband(band, centre, power=P, design="wideband", precoder="shared", seed=0)
+    assert float(shared["rate"]) == pytest.approx(rate["wideband"], rel=1e-5)
     with pytest.raises(ValueError, match="design"):
-        solve_wideband(band, centre, power=10.0, design="nope")
+        solve_wideband(band, centre, power=P, design="nope")
     with pytest.raises(ValueError, match="ris_ttd"):
-        solve_wideband(band, centre, power=10.0, design="wideband", ris_ttd=True)
+        solve_wideband(band, centre, power=P, design="wideband", ris_ttd=True)
+
+
+def test_shared_precoder_wideband_design_is_one_full_power_precoder_scored_over_the_band():
+    """design=wideband, precoder=shared: one F per realisation on all its S rows, tr(F F^H) = P_t, and the band
+    rate is the numpy twin's for the returned phases and F; extra_starts only ever adds candidates."""
+    cfg, band, centre = small_band(S=4)
+    out = solve_wideband(band, centre, power=10.0, design="wideband", precoder="shared", seed=0,
+                         ao_options={"restarts": 1, "max_iters": 10}, wideband_iters=5, wmmse_iters=10)
+    F = out["F"].view(3, 4, 4, 2)
+    assert torch.equal(F, F[:, :1].expand_as(F))  # the same precoder on every subcarrier of a realisation
+    torch.testing.assert_close(out["F"].abs().square().sum((-2, -1)), torch.full((12,), 10.0), rtol=1e-5, atol=0)
+    assert all(torch.equal(r.view(3, 4, -1), r.view(3, 4, -1)[:, :1].expand(3, 4, r.shape[-1]))
+               for r in out["phases_rows"])  # a frequency-flat RIS
+    np.testing.assert_allclose(out["rate"].numpy(), numpy_band_rate(band, out["phases_rows"], out["F"]), rtol=1e-5)
+    with pytest.raises(ValueError, match="extra_starts"):
+        solve_wideband(band, centre, power=10.0, design="wideband", extra_starts=(4,))
 
 
 def test_ris_tilt_turns_every_normal_about_the_vertical():

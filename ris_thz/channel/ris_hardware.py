@@ -49,19 +49,6 @@ class RISHardware:
         """Continuous phases at unit amplitude: the feasible set of the paper (eq. BD_1)."""
         return self.phase_bits == 0 and self.amplitude == "ideal"
 
-    @property
-    def levels(self) -> int:
-        """Number of phase levels 2^b (0 for continuous phase)."""
-        return 2 ** self.phase_bits if self.phase_bits else 0
-
-    def describe(self) -> str:
-        """Short text for logs and reports, e.g. ``2-bit phases, practical amplitude``."""
-        bits = f"{self.phase_bits}-bit phases" if self.phase_bits else "continuous phases"
-        amp = ("practical amplitude (beta_min={:g}, phi={:.3g} pi, alpha={:g})".format(
-            self.beta_min, self.phi_rad / math.pi, self.alpha) if self.amplitude == "practical" else "unit amplitude")
-        return f"{bits}, {amp}"
-
-
 
 def validate_ris_hardware(phase_bits, amplitude, beta_min, phi_rad, alpha) -> None:
     """One-line ValueErrors naming the scenario fields (``phase_bits`` and ``ris_amplitude`` are also the short
