@@ -13,6 +13,7 @@ read with ``torch.load(weights_only=True)``, which never imports or calls code n
 from __future__ import annotations
 
 import dataclasses
+import errno
 import pickle
 import re
 import warnings
@@ -73,8 +74,37 @@ def save_checkpoint(path: str | Path, state: dict[str, Any]) -> Path:
     path = Path(path)
     data = plain_state({"format_version": FORMAT_VERSION, **state})
     with atomic_path(path) as tmp:
-        torch.save(data, tmp)
+        try:
+            torch.save(data, tmp)
+        except RuntimeError as err:  # torch's zip writer: a short write (disk full, file size limit) -> OSError
+            if not any(t in str(err) for t in ("inline_container", "unexpected pos", "PytorchStreamWriter",
+                                                 "file write failed")):
+                raise
+            free = _free_space(path.parent)
+            raise OSError(errno.ENOSPC, f"cannot write the checkpoint (disk full or file size limit{free}; the "
+                                        "previous checkpoint is kept)", str(path)) from None
     return path
+
+
+def _free_space(where: Path) -> str:
+    import shutil
+
+    try:
+        return f": {shutil.disk_usage(where).free / 2**20:.0f} MiB free"
+    except OSError:
+        return ""
+
+
+def _looks_like_torch_file(file: Path) -> bool:
+    """A zip archive (torch.save's format) or a pickle (protocol 2+ starts with 0x80)."""
+    import zipfile
+
+    try:
+        with open(file, "rb") as f:
+            head = f.read(2)
+        return zipfile.is_zipfile(file) or head[:1] == b"\x80"
+    except OSError:
+        return True
 
 
 def _refusal(err: Exception) -> str:
@@ -106,6 +136,8 @@ def load_checkpoint(path: str | Path, map_location: str | torch.device = "cpu", 
                          "written by ris_thz.train") from None
     except Exception as err:  # noqa: BLE001  (a truncated, foreign or unreadable file)
         first = str(err).strip().splitlines()[0] if str(err).strip() else type(err).__name__
+        if not _looks_like_torch_file(file):  # config.yaml, a CSV ...: torch's message would be a bare byte code
+            first = f"not a torch checkpoint file (pass a training run dir or its {CHECKPOINT_NAME})"
         raise ValueError(f"{key}: cannot read {str(file)!r}: {first}") from None
     if not isinstance(state, dict) or state.get("format_version") != FORMAT_VERSION:
         raise ValueError(f"{key}: {str(file)!r} is not a ris_thz training checkpoint (format {FORMAT_VERSION})")

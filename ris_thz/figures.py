@@ -28,9 +28,10 @@ from omegaconf import DictConfig
 from .config import CONF_DIR, known_keys
 from .experiments import config as _schema  # noqa: F401  (registers figures_schema)
 from .experiments.suite import replot, run_figures, select
-from .rundir import clean_errors, hydra_cli, hydra_run_dir, prepare_run_dir
+from .rundir import FIGURES_MARKERS, claim_run_dir, clean_errors, hydra_cli, hydra_run_dir, prepare_run_dir
 
-APP_KEYS = ("only", "replot", "out_dir", "estimate")  # figures-app options that are not passed on to each figure
+# figures-app options that are not passed on to each figure
+APP_KEYS = ("only", "replot", "out_dir", "estimate", "overwrite")
 
 
 def task_overrides() -> list[str]:
@@ -62,8 +63,12 @@ def hydra_main(cfg: DictConfig) -> None:
     if parse_mode(cfg.estimate):  # estimate=true|counts: the wall-time estimate only (estimate.csv / .json)
         run_estimate(names, cfg.scale, out, overrides, cfg.estimate)
         return
-    prepare_run_dir(out, cfg)
-    run_figures(names, cfg.scale, out, overrides)
+    # the dir collects figures: another run's results or a figure computed again there is refused unless
+    # overwrite=true (replot= re-plots a dir); a running figures run's lock likewise
+    with claim_run_dir(out, overwrite=bool(cfg.get("overwrite")), markers=(*FIGURES_MARKERS, *names),
+                       run_markers=False):
+        prepare_run_dir(out, cfg)
+        run_figures(names, cfg.scale, out, overrides)
 
 
 main = hydra_cli(hydra_main, known_keys)  # Hydra's own errors as one line, exit code 2 (like train / evaluate)

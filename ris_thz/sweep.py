@@ -1,13 +1,17 @@
 """Hydra multirun bookkeeping: a failed job is recorded in its dir and the sweep goes on; one summary per sweep.
 
-Under ``-m`` (any launcher: basic, joblib ``hydra/launcher=parallel``, submitit ``local`` / ``slurm``) a job that
-is rejected (bad input, exit code 2), diverges (exit code 3) or crashes writes ``failed.json`` into its own dir
-(:func:`ris_thz.rundir.record_failed_job`, called by :func:`ris_thz.rundir.clean_errors`) and returns normally, so the launcher
-runs the other jobs. At the end :class:`SweepSummary` (a Hydra callback, ``hydra.callbacks`` in
+Under ``-m`` (any launcher: basic, joblib ``hydra/launcher=parallel``, submitit ``local`` / ``slurm``) every job
+runs in a child process forked by :func:`ris_thz.rundir.clean_errors` (``RIS_THZ_FORK_JOBS=0``: in the launcher's
+process). A job that is rejected (bad input, exit code 2), diverges (exit code 3) or raises (a crash) writes
+``failed.json`` into its own dir (:func:`ris_thz.rundir.record_failed_job`); a job that dies of a signal (a
+segfault, the OOM killer's SIGKILL) is recorded by its parent as ``crashed`` with the signal; either way the
+launcher runs the other jobs. At the end :class:`SweepSummary` (a Hydra callback, ``hydra.callbacks`` in
 ``conf/train.yaml`` / ``conf/evaluate.yaml``) reads every job dir and writes ``sweep_summary.csv`` and
 ``sweep_summary.json`` into the sweep dir: one row per job with its overrides, status
-(``ok`` / ``rejected`` / ``diverged`` / ``crashed`` / ``missing``), error and key metrics. The sweep's exit code
-is 0 when every job is ``ok``, else :data:`EXIT_SWEEP_FAILED`.
+(``ok`` / ``rejected`` / ``diverged`` / ``crashed`` / ``interrupted`` / ``missing``), error and key metrics. The
+sweep's exit code is 0 when every job is ``ok``, else :data:`EXIT_SWEEP_FAILED`. SIGINT (Ctrl-C) / SIGTERM stop
+the sweep (basic launcher): the running job checkpoints (``interrupted``), the summary of the jobs so far is
+written and the sweep exits 130 / 143.
 """
 
 from __future__ import annotations
@@ -118,6 +122,10 @@ def write_sweep_summary(sweep_dir: str | Path) -> dict[str, Any]:
                                                            "jobs": rows})
     return {"rows": rows, "counts": counts, "path": sweep_dir / f"{SUMMARY_NAME}.csv"}
 
+
+from . import rundir as _rundir
+
+_rundir.SWEEP_SUMMARY_WRITER = write_sweep_summary  # an interrupted multirun writes its summary (rundir._stop_sweep)
 
 try:
     from hydra.experimental.callback import Callback

@@ -16,6 +16,14 @@ Errors: a bad input (override, config value, ``resume`` path or checkpoint, file
 run dir); a run that diverges (non-finite loss, reward or gradient) stops with one line naming the step and the
 quantity, exit code 3, keeps its last good ``checkpoint.pt`` and writes ``failed.json``. ``HYDRA_FULL_ERROR=1``
 shows Hydra's full trace.
+
+A run dir belongs to one run (:func:`ris_thz.rundir.claim_run_dir`): ``out_dir`` holding another run (finished,
+failed or killed) is refused with one line (exit code 2; ``resume=`` continues it, ``overwrite=true`` replaces
+it), and ``<run dir>/.lock`` (held for the run's life; a dead PID's lock is stale) refuses a second run started
+into a running run's dir. A crash (any other exception) writes ``failed.json`` (status ``crashed``, exception,
+traceback), one line, exit code 1. SIGTERM / SIGINT stop the run at the end of its step with a checkpoint and
+one line ``interrupted: ...``, exit code 143 / 130 (``resume=`` continues exactly). ``budget.num_threads`` above
+the cores this process may use is capped to them with a warning.
 """
 
 from __future__ import annotations
@@ -28,7 +36,7 @@ from omegaconf import DictConfig
 
 from .checkpoint import load_checkpoint
 from .config import CONF_DIR, known_keys
-from .rundir import FAILED_NAME, clean_errors, hydra_cli, hydra_run_dir
+from .rundir import FAILED_NAME, claim_run_dir, clean_errors, hydra_cli, hydra_run_dir
 from .training import run
 
 logging.getLogger("torchrl").setLevel(logging.WARNING)  # its per-buffer INFO lines break the progress bar
@@ -45,8 +53,10 @@ def hydra_main(cfg: DictConfig) -> None:
         refuse_resume_overrides()
         resume = Path(cfg.resume)
         out_dir = resume if resume.is_dir() else resume.parent
-    run(cfg, out_dir)
-    (Path(out_dir) / FAILED_NAME).unlink(missing_ok=True)  # a resumed run that finished is no longer failed
+    # one run per dir: a running run's lock, or a dir holding another run (without overwrite=true), is refused
+    with claim_run_dir(out_dir, overwrite=bool(cfg.get("overwrite")), resume=bool(cfg.get("resume"))):
+        run(cfg, out_dir)
+        (Path(out_dir) / FAILED_NAME).unlink(missing_ok=True)  # a resumed run that finished is no longer failed
 
 
 def refuse_resume_overrides() -> None:

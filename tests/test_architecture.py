@@ -20,8 +20,9 @@ UTILITIES = {"ris_thz", "ris_thz.rundir", "ris_thz.checkpoint", "ris_thz.logger"
 APPS = {"ris_thz.train", "ris_thz.evaluate", "ris_thz.figures"}  # python -m ris_thz.<app>
 # Level of each top-level name; beamforming | envs are peers drawn side by side, envs may call the solvers.
 # (channel.plot has a __main__ too, but it is the channel layer's drawing tool, used by the figures.)
-LEVELS = {"channel": 0, "system": 1, "beamforming": 2, "envs": 2.5, "agents": 3, "config": 4, "evaluation": 5,
-          "training": 6, "experiments": 7, "sweep": 8}  # sweep: the apps' multirun summary (a Hydra callback)
+LEVELS = {"channel": 0, "system": 1, "beamforming": 2, "envs": 2.5, "agents": 3, "config": 4, "preflight": 4.5,
+          "evaluation": 5, "training": 6, "experiments": 7,
+          "sweep": 8}  # preflight: memory estimates from a config; sweep: the apps' multirun summary (a Hydra callback)
 
 
 def module_name(path: Path) -> str:

@@ -88,7 +88,8 @@ def test_plain_state_converts_numpy_and_refuses_objects(tmp_path):
 
 
 AGENTS = {
-    "ddpg": ["network=small", "network.actor_hidden=[8,8]", "network.critic_hidden=[8,8]", "agent.batch_size=4"],
+    "ddpg": ["agent=ddpg", "network=small", "network.actor_hidden=[8,8]", "network.critic_hidden=[8,8]",
+             "agent.batch_size=4"],
     "td3": ["agent=td3", "network=small", "network.actor_hidden=[8,8]", "network.critic_hidden=[8,8]",
             "agent.batch_size=4"],
     "ddpg_paper_ou_vecnorm": ["agent=ddpg_paper", "agent.exploration=ou", "network=small",

@@ -69,20 +69,35 @@ TRAIN_BAD = [
     # agent, network, env
     (["agent.min_lr=-1"], "agent.min_lr", "must be a finite number >= 0"),
     (["agent.grad_clip=-1"], "agent.grad_clip", ">= 0 (0 = off)"),
-    (["agent.reward_scale=nan"], "agent.reward_scale", "must be a finite number > 0, got nan"),
-    (["agent.gamma=1.5"], "agent.gamma", "in [0, 1]"),
-    (["agent.tau=0"], "agent.tau", "in (0, 1]"),
-    (["agent.buffer_size=8", "agent.batch_size=16"], "agent.batch_size", "<= agent.buffer_size=8"),
+    (["agent=ddpg", "agent.reward_scale=nan"], "agent.reward_scale", "must be a finite number > 0, got nan"),
+    (["agent=ddpg", "agent.gamma=1.5"], "agent.gamma", "in [0, 1]"),
+    (["agent=ddpg", "agent.tau=0"], "agent.tau", "in (0, 1]"),
+    (["agent=ddpg", "agent.buffer_size=8", "agent.batch_size=16"], "agent.batch_size", "<= agent.buffer_size=8"),
     (["agent=td3", "agent.policy_delay=0"], "agent.policy_delay", "must be an integer >= 1"),
     (["agent=sumrate", "agent.lr=-1"], "agent.lr", "must be a finite number > 0"),
     (["network=gnn", "network.hidden=0"], "network.hidden", "must be an integer >= 1"),
-    (["network.actor_hidden=[]"], "network.actor_hidden", "a list of at least 1 integer(s) >= 1"),
+    (["agent=ddpg", "network.actor_hidden=[]"], "network.actor_hidden", "a list of at least 1 integer(s) >= 1"),
     (["env.correlation=2"], "env.correlation", "in [0, 1]"),
     (["env.norm_samples=0"], "env.norm_samples", "must be an integer >= 1"),
     (["env.init=method1", "users=9"], "env.init", "needs users <= antennas"),
     # memory, resume, file system
-    (["hop=9", "ris_elements=1024"], "agent.buffer_size", "hop=9, ris_elements=1024"),
+    (["agent=ddpg", "hop=9", "ris_elements=1024"], "agent.buffer_size", "hop=9, ris_elements=1024"),
     (["resume=/nonexistent/run"], "resume", "no such file '/nonexistent/run'"),
+    # issue 23: pre-flight memory (the dominating key and the estimate), values the run would replace silently
+    (["agent=sumrate", "num_envs=1000000"], "num_envs", "this training run needs ~"),
+    (["agent=ddpg", "num_envs=1000000"], "num_envs", "GiB of memory (RAM + swap) on this machine; lower num_envs"),
+    (["subcarriers=100000"], "subcarriers", "this training run needs ~"),
+    (["env.episode_steps=0"], "env.episode_steps", "must be an integer >= 1, got 0 (training takes"),
+    (["eval_schemes=[zf_wf,zf_wf]"], "eval_schemes", "zf_wf listed more than once"),
+    # issue 23: physical ranges (were "training diverged at step 1", or trained at a meaningless geometry)
+    (["tx_power_w=1e308"], "tx_power_w", "must be a finite number <= 1e6 (W; 1e6 W = 90 dBm"),
+    (["csi_nmse=1e300"], "csi_nmse", "must be a finite number in [0, 100] (linear NMSE"),
+    (["distance=1e-300"], "distance", "must be a finite number >= 1 (m; the users' disk, radius "
+     "scenario.user_spread_m=1 m, must lie in front of the BS), got 1e-300"),
+    (["scenario.noise_figure_db=1e300"], "scenario.noise_figure_db", "must be a finite number in [-100, 100] (dB"),
+    (["scenario.absorption.model=none", "scenario.frequency_hz=1e3"], "scenario.frequency_hz",
+     "must be a finite number in [1e9, 1e13] (Hz, 1 GHz .. 10 THz), got 1000.0"),
+    (["env.norm_stats_path=/nonexistent/x.pt"], "env.norm_stats_path", "the directory '/nonexistent' does not exist"),
 ]
 EVALUATE_BAD = [
     (["seed=-1"], "seed", "must be an integer in [0, 2**63 - 1], got -1"),
@@ -106,6 +121,20 @@ EVALUATE_BAD = [
     (["scenario.snr_db=10"], "scenario.snr_db", "has no effect for kind=geometric"),
     (["scenario.frequency_hz=5e12", "scenario.absorption.allow_extrapolation=true"], "distance",
      "leave no usable signal"),
+    # issue 23: pre-flight memory (the channel set is generated at once), duplicate schemes
+    (["num_channels=100000000"], "num_channels", "this evaluation needs ~"),
+    (["subcarriers=100000"], "subcarriers", "this evaluation needs ~"),
+    (["schemes=[zf_wf,zf_wf]"], "schemes", "zf_wf listed more than once; give each scheme once"),
+    (["schemes=[zf_wf,ddpg,policy]"], "schemes", "ddpg and policy both name the trained policy"),
+    # issue 23: physical ranges (were "a numerical breakdown of the solver", or 0.0 at a meaningless geometry)
+    (["tx_power_w=1e308"], "tx_power_w", "must be a finite number <= 1e6"),
+    (["csi_nmse=1e300"], "csi_nmse", "must be a finite number in [0, 100]"),
+    (["distances=[1e-9]"], "distances", "every distance must be a finite number >= 1 (m; the users' disk"),
+    (["scenario=paper_ends", "distances=[0.4]"], "distances", ">= 0.5 (m; the users' disk, radius "
+     "scenario.user_spread_m=0.5 m"),
+    (["scenario.user_spread_m=0", "distances=[0.05]"], "distances", ">= 0.1 (m; the per-element near-field model"),
+    (["scenario.noise_figure_db=-1e300"], "scenario.noise_figure_db", "in [-100, 100]"),
+    (["scenario.tx_power_w=1e7"], "scenario.tx_power_w", "must be a finite number <= 1e6"),
 ]
 TRAIN_BASE = ["budget=smoke", "budget.num_threads=1"]
 EVALUATE_BASE = ["num_channels=2", "schemes=[zf_wf]"]
@@ -309,3 +338,77 @@ def test_resume_refuses_overrides_and_keeps_the_original_invocation(tmp_path):
     info = json.loads((run_dir / "run_info.json").read_text())
     assert info["argv"] == first["argv"]  # the original command line is kept ...
     assert len(info["resumed"]) == 1 and f"resume={run_dir}" in info["resumed"][0]["argv"]  # ... and the resume added
+
+
+def test_physical_ranges_keep_every_preset_and_figure_valid():
+    """The bounds of issue 23 refuse no preset: d = 1 .. 20 m (the figures' axis) in every scenario, the edges
+    tx_power_w = 1e6 W, csi_nmse = 100, noise figure +-100 dB, 1 GHz .. 10 THz without absorption."""
+    from hydra import compose, initialize_config_dir
+
+    from ris_thz.config import CONF_DIR, validate_evaluate_config
+
+    _reset_hydra()
+    with initialize_config_dir(config_dir=CONF_DIR, version_base=None):
+        for scenario in sorted(p.stem for p in (Path(CONF_DIR) / "scenario").glob("*.yaml")):
+            distances = "[1,2,5,10,20]" if scenario != "iid" else "[]"
+            validate_evaluate_config(compose("evaluate", overrides=[f"scenario={scenario}", f"distances={distances}"]))
+        for overrides in (["tx_power_w=1e6", "csi_nmse=100", "scenario.noise_figure_db=100", "distances=[1]"],
+                          ["scenario=paper_ends", "distances=[0.5]", "scenario.noise_figure_db=-100",
+                           "scenario.absorption.model=none", "scenario.frequency_hz=1e9"],
+                          ["scenario.user_spread_m=0", "distances=[0.1]", "scenario.absorption.model=none",
+                           "scenario.frequency_hz=1e13"]):
+            validate_evaluate_config(compose("evaluate", overrides=overrides))
+    _reset_hydra()
+
+
+def test_norm_stats_path_in_a_missing_dir_creates_nothing(tmp_path):
+    missing = tmp_path / "missing"
+    code, stderr = cli_inprocess("ris_thz.train", *TRAIN_BASE, f"env.norm_stats_path={missing / 'x.pt'}",
+                                 f"out_dir={tmp_path / 'out'}", hydra_dir=tmp_path / "hydra")
+    assert_one_line_error(code, stderr, "env.norm_stats_path", f"the directory '{missing}' does not exist")
+    assert not missing.exists() and not (tmp_path / "out").exists()
+
+
+def _guard_ctx(tmp_path, *, power=10.0, nmse_estimate=False):
+    """A minimal training context for the NaN guard: a float32 env with finite channels, no update yet."""
+    from types import SimpleNamespace
+
+    import torch
+    from omegaconf import OmegaConf
+
+    H = [torch.ones(2, 4, 8, dtype=torch.complex64)]
+    g, w = torch.ones(2, 2, 4, dtype=torch.complex64), torch.ones(2, 2, 8, dtype=torch.complex64)
+    est = None
+    if nmse_estimate:
+        est = SimpleNamespace(H=[torch.full_like(H[0], float("inf"))], g=g, w=w)
+    env = SimpleNamespace(power=power, _H=H, _g=g, _w=w, _noise=torch.full((2,), 5e-11), _est=est,
+                          rdtype=torch.float32)
+    cfg = OmegaConf.create({"tx_power_w": power, "csi_nmse": 1e300 if nmse_estimate else 0.0,
+                            "scenario": {"kind": "geometric", "tx_power_w": power},
+                            "csi": {"nmse": 1e300 if nmse_estimate else 0.0}})
+    return SimpleNamespace(env=env, cfg=cfg, learner=SimpleNamespace(num_updates=0),
+                           state=SimpleNamespace(step=1, episode=0), extra={}, resumed=False,
+                           device=torch.device("cpu"), logger=SimpleNamespace(run_dir=str(tmp_path)), label="run")
+
+
+@pytest.mark.parametrize("case,key,fragment", [
+    ({"power": 1e308}, "tx_power_w", "P_t = 1e+308 W is not finite in the env's float32"),
+    ({"nmse_estimate": True}, "csi_nmse", "the CSI estimates are not finite"),
+    ({}, None, "training diverged at step 1: reward = nan"),
+])
+def test_a_non_finite_first_reward_names_the_input_first(tmp_path, case, key, fragment):
+    """Issue 23: a reward that is not finite checks P_t, the noise, the channels and the CSI estimate first and
+    names the key (exit 3 and failed.json as any divergence); with finite inputs it is training's."""
+    from ris_thz.rundir import TrainingDiverged
+    from ris_thz.training.guard import check_finite
+
+    with pytest.raises(TrainingDiverged) as err:
+        check_finite(_guard_ctx(tmp_path, **case), reward=float("nan"))
+    message = str(err.value)
+    record = json.loads((tmp_path / "failed.json").read_text())
+    assert fragment in message and "\n" not in message
+    if key is None:
+        assert "lower lr" in message and "key" not in record
+    else:
+        assert message.startswith(f"{key}: ") and f"not training: change {key}" in message
+        assert record["key"] == key and record["reason"] == "non-finite input"

@@ -22,7 +22,7 @@ TINY = ["scenario=iid", "hop=1", "users=2", "antennas=2", "ris_elements=2", "bud
         "eval_schemes=[zf_wf]", "env.norm_samples=16", "logger.log_interval=1", "budget.init_random_frames=4"]
 MLP = ["network=small", "network.actor_hidden=[8,8]", "network.critic_hidden=[8,8]"]
 SUMRATE = ["agent=sumrate", *MLP]
-DDPG = [*MLP, "agent.batch_size=4"]
+DDPG = ["agent=ddpg", *MLP, "agent.batch_size=4"]  # explicit: the default agent is sumrate (issue 22)
 
 
 def _cfg(*overrides):
@@ -87,7 +87,7 @@ def test_nan_loss_stops_the_ddpg_loop(tmp_path, monkeypatch):
     _assert_failed_at(tmp_path, record["step"], "loss_value", record["last_checkpoint_step"])
 
 
-@pytest.mark.parametrize("agent", [DDPG, ["agent=td3", *DDPG[:-1], "agent.batch_size=4"], SUMRATE],
+@pytest.mark.parametrize("agent", [DDPG, ["agent=td3", *MLP, "agent.batch_size=4"], SUMRATE],
                          ids=["ddpg", "td3", "sumrate"])
 def test_a_huge_learning_rate_stops_with_one_line_and_exit_code_3(agent, tmp_path):
     out = tmp_path / "run"

@@ -250,13 +250,34 @@ def build_transforms(env, cfg: EnvConfig, stats: dict[str, torch.Tensor] | None 
 
 
 def load_or_estimate_stats(make_stats_env, cfg: EnvConfig, seed: int) -> dict[str, torch.Tensor]:
-    """Read ``cfg.norm_stats_path`` if it exists, else estimate (and write it when a path is given)."""
+    """Read ``cfg.norm_stats_path`` if it exists, else estimate (and write it when a path is given).
+
+    The file is written only into a directory that exists: no directory is created (``/nonexistent/x.pt`` made
+    ``/nonexistent`` at the file system root); a path whose directory is missing, or that is a directory, is a
+    ValueError naming ``env.norm_stats_path``, raised before the estimate."""
     path = cfg.norm_stats_path
+    problem = norm_stats_path_problem(path)
+    if problem:
+        raise ValueError(f"env.norm_stats_path: {problem}, got {path!r}")
     if path and os.path.exists(path):
         stats = torch.load(path, map_location="cpu")
         return {"loc": stats["loc"], "scale": stats["scale"]}
     stats = estimate_observation_stats(make_stats_env(), cfg, seed)
     if path:
-        os.makedirs(os.path.dirname(os.path.abspath(path)), exist_ok=True)
         torch.save({k: v.cpu() for k, v in stats.items()}, path)
     return stats
+
+
+def norm_stats_path_problem(path: str | None) -> str | None:
+    """Why ``env.norm_stats_path`` cannot be used (None: it can, or it is unset): a directory, or a new file
+    in a directory that does not exist (never created: files are written only where the user made room)."""
+    if not path:
+        return None
+    if os.path.isdir(path):
+        return "is a directory; give a .pt file"
+    if not os.path.exists(path):
+        parent = os.path.dirname(os.path.abspath(path))
+        if not os.path.isdir(parent):
+            return (f"the directory {parent!r} does not exist (the statistics are written only into an existing "
+                    "directory: create it, or pick a path in one)")
+    return None

@@ -15,6 +15,7 @@ from torchrl.collectors import Collector
 
 from ..agents.config import DDPGConfig
 from ..agents.ddpg import make_agent
+from ..rundir import STOP  # SIGINT / SIGTERM of a CLI run: stop at the end of this step (ris_thz.training.run)
 from ..system import throughput_bps
 from .guard import check_finite, guard_state
 from .replay import REPLAY_KEYS, make_replay_buffer
@@ -158,7 +159,7 @@ def end_of_step(ctx: TrainContext, bar, t_start: float, *, reward: float | None 
     the run is past ``budget.max_seconds`` (every trainer calls this after each step)."""
     state = ctx.state
     checkpoint_interval, max_seconds, total = _step_settings(ctx)
-    stop = bool(max_seconds) and time.perf_counter() - t_start > max_seconds
+    stop = (bool(max_seconds) and time.perf_counter() - t_start > max_seconds) or STOP.requested is not None
     save = state.step % checkpoint_interval == 0
     last = stop or state.step >= total  # the run checkpoints once more after the loop
     check_finite(ctx, reward=reward, losses=losses, parameters=save or last)  # a bad state is never saved

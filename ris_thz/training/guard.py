@@ -113,10 +113,72 @@ def check_finite(ctx: TrainContext, *, reward: float | None = None, losses: dict
         _diverged(ctx, bad, [(label, opt) for label, opt, _ in optimizers])
 
 
+_SHORT_KEYS = {"scenario.tx_power_w": "tx_power_w", "scenario.distance_m": "distance", "csi.nmse": "csi_nmse"}
+
+
+def _short_key(cfg, path: str) -> str:
+    """The key a user types for ``path``: the paper's short key when it holds the same value (the effective
+    config has its interpolations resolved), else the dotted path."""
+    from omegaconf import OmegaConf  # noqa: PLC0415
+
+    short = _SHORT_KEYS.get(path)
+    try:
+        if short is not None and OmegaConf.select(cfg, short) == OmegaConf.select(cfg, path):
+            return short
+    except Exception:  # noqa: BLE001  (not a config: the dotted path)
+        pass
+    return path
+
+
+def _all_finite_tensors(tensors) -> bool:
+    return all(t is None or bool(torch.isfinite(torch.view_as_real(t) if t.is_complex() else t).all())
+               for t in tensors)
+
+
+def input_culprit(ctx: TrainContext) -> tuple[str, str] | None:
+    """(the key, what is wrong) when the env's inputs -- P_t, the noise power, the channels, the CSI estimate --
+    are not finite in the env's dtype, else None. Run only when a reward is non-finite (cheap: one pass over the
+    current channels), so that a physical input out of range is named instead of blaming training."""
+    env = getattr(ctx.env, "base_env", ctx.env)
+    cfg, power = ctx.cfg, getattr(env, "power", None)
+    if power is None or not hasattr(env, "_H"):
+        return None
+    scenario = getattr(cfg, "scenario", None)
+    iid = getattr(scenario, "kind", None) == "iid"
+    power_key = _short_key(cfg, "scenario.snr_db" if iid else "scenario.tx_power_w")
+    noise_key = _short_key(cfg, "scenario.noise_figure_db")
+    rdtype = getattr(env, "rdtype", torch.float32)
+    noise = getattr(env, "_noise", None)
+    if not math.isfinite(power) or not bool(torch.isfinite(torch.tensor(power, dtype=rdtype))):
+        return power_key, f"P_t = {power:g} W is not finite in the env's {str(rdtype).removeprefix('torch.')}"
+    if noise is not None:
+        noise = noise.detach()
+        if not bool(torch.isfinite(noise).all()) or not bool((noise > 0).all()):
+            return noise_key, (f"the noise power sigma^2 = {float(noise.min()):g} .. {float(noise.max()):g} W is "
+                               "not finite and > 0 (also check scenario.noise_psd_dbm_hz, scenario.bandwidth_hz)")
+        snr_scale = power / float(noise.min())
+        if not bool(torch.isfinite(torch.tensor(snr_scale, dtype=rdtype))):
+            return power_key, (f"P_t / sigma^2 = {snr_scale:g} overflows the env's "
+                               f"{str(rdtype).removeprefix('torch.')}")
+    if not _all_finite_tensors([*list(env._H), getattr(env, "_g", None), getattr(env, "_w", None)]):
+        return _short_key(cfg, "scenario.distance_m"), ("the channels are not finite (check distance and the "
+                                                         "scenario's geometry, frequency and losses)")
+    est = getattr(env, "_est", None)
+    if est is not None and not _all_finite_tensors([*list(est.H), est.g, est.w]):
+        return _short_key(cfg, "csi.nmse"), "the CSI estimates are not finite"
+    return None
+
+
 def _diverged(ctx: TrainContext, bad: list[tuple[str, float]], optimizers) -> None:
     from ..rundir import FAILED_NAME, TrainingDiverged, write_json_atomic  # noqa: PLC0415
 
     state, guard = ctx.state, guard_state(ctx)
+    culprit = None
+    if any(name == "reward" for name, _ in bad):
+        try:
+            culprit = input_culprit(ctx)
+        except Exception:  # noqa: BLE001  (the check must never hide the divergence itself)
+            culprit = None
     quantities = {}
     for name, value in bad:
         if name.endswith(" gradient"):  # report the gradient's L2 norm (float64: no overflow)
@@ -139,6 +201,11 @@ def _diverged(ctx: TrainContext, bad: list[tuple[str, float]], optimizers) -> No
               "last_checkpoint_step": step_kept, "label": ctx.label}
     message = f"training diverged at step {state.step}: {what}; {kept}"
     hint = " (lower lr or set agent.grad_clip)"
+    if culprit is not None:  # the inputs, not training (a key out of range that validation let through)
+        key, problem = culprit
+        record.update(reason="non-finite input", key=key)
+        message = f"{key}: {problem}, so the reward at step {state.step} is not finite ({what}); {kept}"
+        hint = f" (an input out of range, not training: change {key})"
     record["message"] = message + hint
     if run_dir is not None:
         path = Path(run_dir) / FAILED_NAME
