@@ -8,10 +8,10 @@ defaults:
   - scenario: paper          # literal reading of the paper; scenario=paper_aperture is the physical alternative
   - env: default
   - agent: ddpg
-  - network: paper
   - budget: quick            # replaced by budget=<scale> unless given on the command line
   - logger: csv
   - _self_
+  - override network: paper   # the agent preset brings network=small; the figures use the paper's networks
 
 hop: 2            # I
 users: 4          # K

@@ -3,8 +3,8 @@ defaults:
   - train_schema
   - scenario: paper_aperture   # the RIS carries the link here (aperture elements, blocked direct path); scenario=paper: the literal reading
   - env: default
-  - agent: ddpg
-  - network: small      # 128 x 128: `make train` in ~9 min on 2 idle cores (8 updates/s at I=2, N=64); network=paper (512) for budget=paper
+  - agent: sumrate      # the learner that measures best held-out (issue 22); agent=ddpg / ddpg_paper: the paper's DRL
+  # network: each agent preset brings its own (sumrate: gnn; ddpg / ddpg_paper / td3: small, 128 x 128); network=paper (512) for budget=paper
   - budget: quick
   - logger: csv
   - _self_
@@ -17,6 +17,7 @@ tx_power_w: 10.0  # P_t [W]
 rician_k: 1.0     # K_H = K_g = K_w
 distance: 10.0    # d [m] (the held-out evaluation distance)
 distance_range: null  # [lo, hi] m: train on fresh channels spread over the cell, e.g. [2,20] (evaluate checkpoint=... distances=[...])
+users_range: null     # [lo, hi]: K drawn per update (agent=sumrate network=gnn; the policy runs at any K), e.g. [2,16]
 lr: 1.0e-3        # mu_a = mu_c
 seed: 0
 device: cpu
@@ -24,7 +25,7 @@ csi_nmse: 0.0     # CSI error NMSE, linear (0 = perfect CSI; 0.01 = -20 dB); csi
 phase_bits: 0     # b-bit RIS phases (0 = continuous, the paper); scenario.phase_bits
 ris_amplitude: ideal  # ideal (|theta| = 1) | practical (Abeywickrama et al. 2020); scenario.ris_beta_min / _phi_rad / _alpha
 mode: heldout
-num_envs: null    # B: null -> 64 (heldout) or budget.eval_channels (online: env b serves channel b)
+num_envs: null    # B: null -> 64 (heldout; agent=sumrate: 256 // K in [8, 64]) or budget.eval_channels (online: env b serves channel b)
 
 hydra:
   callbacks:

@@ -75,6 +75,15 @@ def csi_default() -> CSIConfig:
 
 
 HELDOUT_NUM_ENVS = 64  # default B when training on fresh channels
+USER_ROWS_PER_UPDATE = 256  # the critic-free learner's default batch: ~256 users per update (B = 256 / K, 8..64)
+
+
+def heldout_num_envs(algorithm: str, users: int) -> int:
+    """The default B of a heldout run (``num_envs: null``): 64; the critic-free learner (whose update cost
+    grows with K) draws ~256 users per update instead, B = clip(256 // K, 8, 64) (K = 4: 64, K = 32: 8)."""
+    if algorithm != "sumrate":
+        return HELDOUT_NUM_ENVS
+    return max(8, min(HELDOUT_NUM_ENVS, USER_ROWS_PER_UPDATE // max(1, users)))
 
 
 @dataclass
@@ -88,6 +97,7 @@ class TrainConfig(PaperKnobs):
     mode: str = "heldout"  # heldout (train on fresh channels, evaluate on unseen ones) | online
     num_envs: Optional[int] = None  # batched environments B; None -> 64 (heldout) / budget.eval_channels (online)
     distance_range: Optional[list[float]] = None  # [lo, hi] m: fresh training channels spread over the cell (heldout)
+    users_range: Optional[list[int]] = None  # [lo, hi]: K drawn per update (agent=sumrate network=gnn, heldout)
     eval_schemes: list[str] = field(default_factory=lambda: ["zf_no_ris", "zf_wf", "wmmse", "method2", "align", "ao"])
     init: Optional[str] = None  # alias of env.init (random | method1 | method2); None keeps env.init
     resume: Optional[str] = None  # a run dir to continue
@@ -189,7 +199,7 @@ def effective_config(cfg: DictConfig) -> DictConfig:
                             "evaluation channel b)", cfg.num_envs, cfg.budget.eval_channels)
             cfg.num_envs = int(cfg.budget.eval_channels)
         elif cfg.num_envs is None:
-            cfg.num_envs = HELDOUT_NUM_ENVS
+            cfg.num_envs = heldout_num_envs(str(cfg.agent.algorithm), int(cfg.scenario.users))
     # ranges were checked by validate_train_config (budget, num_envs, logger); what needs the resolved config:
     if cfg.budget.eval_polish_solver not in POLISH_SOLVERS:
         raise ValueError(f"budget.eval_polish_solver: expected one of {list(POLISH_SOLVERS)}, "
@@ -330,6 +340,7 @@ def _check_knobs(c: _Checks, *, train: bool) -> None:
     for name in ("users", "antennas", "ris_elements"):
         c.number(name, lo=1, integer=True)
     c.number("tx_power_w", lo=0, lo_open=True)
+    _check_physical(c, "tx_power_w", hi=TX_POWER_MAX_W, requirement=TX_POWER_TEXT)
     c.number("rician_k", lo=0, inf=True)
     c.number("distance", lo=0, lo_open=True)
     c.number("subcarriers", lo=1, integer=True)
@@ -339,6 +350,19 @@ def _check_knobs(c: _Checks, *, train: bool) -> None:
         c.warn("lr", f"{lr:g} > 1 is an unusually large learning rate (training will likely diverge)")
     c.seed("seed")
     _check_csi(c)
+    if train:
+        _check_norm_stats_path(c)
+
+
+def _check_norm_stats_path(c: _Checks) -> None:
+    """``env.norm_stats_path``: a .pt file, new ones only in an existing directory (no directory is ever made
+    for it), refused here before the run dir exists (:func:`ris_thz.envs.transforms.norm_stats_path_problem`)."""
+    from .envs.transforms import norm_stats_path_problem
+
+    path = c.value("env.norm_stats_path")
+    problem = norm_stats_path_problem(path) if isinstance(path, str) else None
+    if problem:
+        raise ValueError(f"env.norm_stats_path: {problem}, got {path!r}")
 
 
 WIDEBAND_SOLVER_OPTIONS = {  # evaluate's solver_options per wideband scheme (ris_thz.evaluation.wideband)
@@ -413,8 +437,9 @@ def _check_wideband_apps(c: _Checks, *, train: bool, policy_schemes: tuple[str, 
 
 
 def _check_csi(c: _Checks) -> None:
-    """``csi_nmse`` (``csi.nmse``: a finite number >= 0, linear) and ``csi.model`` (gaussian | cascaded)."""
-    c.number("csi.nmse", lo=0, note="linear NMSE, 0 = perfect CSI")
+    """``csi_nmse`` (``csi.nmse``: a finite number in [0, 100], linear) and ``csi.model`` (gaussian | cascaded)."""
+    c.number("csi.nmse", lo=0, hi=CSI_NMSE_MAX, note="linear NMSE, 0 = perfect CSI; 100 = +20 dB, an estimate that "
+             "is all error")
     model = c.value("csi.model")
     if model is not _ABSENT and model not in CSI_MODELS:
         raise ValueError(f"csi.model: expected one of {list(CSI_MODELS)}, got {model!r}")
@@ -428,6 +453,65 @@ def _check_ris_hardware_knobs(c: _Checks) -> None:
     amp = c.value("ris_amplitude")
     if amp is not _ABSENT and amp not in AMPLITUDES:
         raise ValueError(f"ris_amplitude: expected one of {list(AMPLITUDES)}, got {amp!r}")
+
+
+# Physical ranges (issue 23): a value outside them is refused before anything runs, naming the key (it was blamed
+# on training -- "training diverged at step 1" -- or on a solver's numerical breakdown).
+# P_t: 1 MW (90 dBm) is generous -- a THz transmitter delivers mW to W, a macro-cell BS ~100 W -- and keeps
+# P_t |h|^2 / sigma^2 far inside float32 (tx_power_w=1e308 is inf in the float32 env and every reward NaN).
+TX_POWER_MAX_W = 1e6
+TX_POWER_TEXT = "a finite number <= 1e6 (W; 1e6 W = 90 dBm, a THz transmitter gives mW to W)"
+# CSI error NMSE, linear: 100 = +20 dB, an error 100 times the channel's power; beyond that the estimate carries
+# no information (and csi_nmse=1e300 overflows the float32 estimate).
+CSI_NMSE_MAX = 100
+# The carrier: 1 GHz .. 10 THz. Below 1 GHz a wavelength exceeds 30 cm, so a 2-lambda-spaced RIS spans metres and
+# the near-field geometry (arrays small against the link) breaks down; above 10 THz is the infrared (no
+# absorption model). The absorption models narrow it further (kokkoniemi: 100-450 GHz, itu_p676: 1-1000 GHz)
+# unless scenario.absorption.allow_extrapolation=true.
+FREQUENCY_RANGE_HZ = (1e9, 1e13)
+FREQUENCY_TEXT = "a finite number in [1e9, 1e13] (Hz, 1 GHz .. 10 THz)"
+# Receiver noise figure, dB: real THz receivers have 5-20 dB; +-100 dB (10 orders of magnitude of noise power
+# either way) is a sanity range -- below 0 dB is warned about, beyond it the noise power leaves any meaning.
+NOISE_FIGURE_RANGE_DB = (-100, 100)
+# The shortest BS -> user-cluster distance d (``distance`` / evaluate's ``distances``, m) the geometry supports
+# (ris_thz.channel.geometry): the BS sits at the origin facing +x, the users are uniform in a disk of radius
+# scenario.user_spread_m around (d, 0, 0), so d >= user_spread_m keeps every user in front of the BS (x > 0; the
+# draws' radius is < user_spread_m); the RISs sit ris_offset_m off the BS-user line (chain) or ends_offset_m
+# behind the BS and the user centre (ends), whatever d is. And never below 0.1 m: the per-element Friis model with
+# exact (spherical) distances needs every link many wavelengths long and longer than the arrays (0.1 m = 40
+# lambda at 120 GHz; an 8 x 16 RIS at 2 lambda spans 8 cm). The paper's figures use d = 1 .. 20 m.
+MIN_DISTANCE_M = 0.1
+
+
+def _check_physical(c: _Checks, path: str, *, lo: float | None = None, hi: float | None = None,
+                    requirement: str) -> None:
+    """A finite number at ``path`` outside [lo, hi] refused (``requirement`` says the range); values that are
+    not finite numbers are left to the checks that name them (:meth:`_Checks.number`)."""
+    value = c.value(path)
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
+        return
+    if (lo is not None and value < lo) or (hi is not None and value > hi):
+        c.fail(path, requirement, value)
+
+
+def min_distance_m(c: _Checks) -> tuple[float, str]:
+    """(the shortest ``distance`` the geometry supports, m; why) for the composed scenario: see MIN_DISTANCE_M."""
+    spread = c.value("scenario.user_spread_m")
+    spread = float(spread) if isinstance(spread, (int, float)) and not isinstance(spread, bool) else 0.0
+    if math.isfinite(spread) and spread > MIN_DISTANCE_M:
+        return spread, (f"m; the users' disk, radius {c.key('scenario.user_spread_m')}={spread:g} m, must lie in "
+                        "front of the BS")
+    return MIN_DISTANCE_M, "m; the per-element near-field model needs links of many wavelengths"
+
+
+def _check_distance_minimum(c: _Checks, path: str) -> None:
+    """``scenario.distance_m`` (the ``distance`` knob) >= :func:`min_distance_m`; geometric scenarios only."""
+    value = c.value(path)
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
+        return  # the finiteness checks name it
+    lo, why = min_distance_m(c)
+    if value < lo:
+        c.fail(path, f"a finite number >= {lo:g} ({why})", value)
 
 
 def _check_scenario(c: _Checks) -> None:
@@ -451,6 +535,13 @@ def _check_scenario(c: _Checks) -> None:
         c.number("scenario.absorption.temperature_k", lo=0, lo_open=True)
         c.number("scenario.absorption.relative_humidity", lo=0, hi=100)
         c.number("scenario.absorption.pressure_hpa", lo=0, lo_open=True)
+        _check_physical(c, "scenario.tx_power_w", hi=TX_POWER_MAX_W, requirement=TX_POWER_TEXT)
+        if isinstance(c.value("scenario.frequency_hz"), (int, float)) and c.value("scenario.frequency_hz") > 0:
+            _check_physical(c, "scenario.frequency_hz", lo=FREQUENCY_RANGE_HZ[0], hi=FREQUENCY_RANGE_HZ[1],
+                            requirement=FREQUENCY_TEXT)  # <= 0: validate_scenario's "must be > 0"
+        lo, hi = NOISE_FIGURE_RANGE_DB
+        c.number("scenario.noise_figure_db", lo=lo, hi=hi, note="dB; real receivers have 5-20 dB")
+        _check_distance_minimum(c, "scenario.distance_m")
         nf = c.value("scenario.noise_figure_db")
         if isinstance(nf, (int, float)) and nf < 0:
             c.warn("scenario.noise_figure_db", f"{nf:g} dB < 0 dB is a receiver better than noiseless "
@@ -489,6 +580,7 @@ def validate_train_config(cfg: DictConfig) -> None:
     _check_scenario(c)
     c.number("num_envs", lo=1, integer=True, none=True)
     _check_distance_range(c)
+    _check_users_range(c)
     for name in ("episodes", "episode_steps", "eval_channels", "eval_refine_steps", "checkpoint_interval"):
         c.number(f"budget.{name}", lo=1, integer=True)
     c.number("budget.eval_polish_iters", lo=0, integer=True)
@@ -521,8 +613,26 @@ def _check_distance_range(c: _Checks) -> None:
           and 0 < value[0] <= value[1])
     if not ok:
         c.fail("distance_range", "null or [lo, hi] with 0 < lo <= hi finite numbers (m)", value)
+    lo, why = min_distance_m(c)
+    if c.value("scenario.kind") != "iid" and value[0] < lo:
+        c.fail("distance_range", f"null or [lo, hi] with lo >= {lo:g} ({why})", value)
     if c.value("mode") == "online":
         c.fail("distance_range", "null with mode=online (the pool is fixed at `distance`)", value)
+
+
+def _check_users_range(c: _Checks) -> None:
+    """``users_range``: null or [lo, hi] integers, 1 <= lo <= hi; the equivariant GNN learner, heldout only."""
+    value = c.value("users_range")
+    if value is _ABSENT or value is None:
+        return
+    ok = (isinstance(value, list) and len(value) == 2
+          and all(isinstance(v, int) and not isinstance(v, bool) for v in value) and 1 <= value[0] <= value[1])
+    if not ok:
+        c.fail("users_range", "null or [lo, hi] with integers 1 <= lo <= hi", value)
+    gnn = c.value("network.kind") == "gnn" and c.value("network.arch") in ("gnn", _ABSENT)
+    if c.value("agent.algorithm") != "sumrate" or not gnn or c.value("mode") == "online":
+        c.fail("users_range", "null unless agent=sumrate network=gnn mode=heldout (the one policy that runs at any "
+               "K)", value)
 
 
 def _check_agent(c: _Checks) -> None:
@@ -587,6 +697,11 @@ def validate_evaluate_config(cfg: DictConfig, policy_schemes: tuple[str, ...] = 
     for d in distances if isinstance(distances, list) else []:
         if isinstance(d, bool) or not isinstance(d, (int, float)) or not math.isfinite(d) or d <= 0:
             raise ValueError(f"distances: every distance must be a finite number > 0 (m), got {d!r}")
+    if c.value("scenario.kind") != "iid":
+        lo, why = min_distance_m(c)
+        for d in distances if isinstance(distances, list) else []:
+            if d < lo:
+                raise ValueError(f"distances: every distance must be a finite number >= {lo:g} ({why}), got {d!r}")
     if _check_wideband_apps(c, train=False, policy_schemes=policy_schemes):
         if not c.value("schemes"):
             raise ValueError("schemes: give at least one scheme, e.g. schemes=[zf_wf,wb_center]")

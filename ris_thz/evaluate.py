@@ -19,12 +19,14 @@ and the policy (its action in the wideband env); summary.json says ``"wideband":
 
 Every input is checked before anything is written (:func:`ris_thz.config.validate_evaluate_config`, and the
 checkpoint is read with ``torch.load(weights_only=True)``); errors are one line ``error: <key>: ...``, exit code 2.
+A scheme listed twice is refused; so is a run whose estimated memory (:mod:`ris_thz.preflight`: the channel set
+is generated at once, ``batch_size`` bounds the solvers only) exceeds the machine's, naming the dominating key.
+An ``out_dir`` holding results or a run is refused unless ``overwrite=true`` (:func:`ris_thz.rundir.claim_run_dir`).
 """
 
 from __future__ import annotations
 
 import dataclasses
-import time
 from pathlib import Path
 
 import hydra
@@ -33,10 +35,11 @@ from omegaconf import DictConfig, OmegaConf
 from .channel import tx_power_w
 from .channel.config import as_scenario_config
 from .channel.csi import csi_label, estimate_or_none
-from .channel.wideband import realisations_of
 from .config import CONF_DIR, known_keys, resolve_device, validate_evaluate_config
 from .evaluation import format_table, heldout_channels, run_schemes, scheme_rows, summarize, write_results_csv
-from .rundir import clean_errors, hydra_cli, hydra_run_dir, prepare_run_dir, write_json_atomic
+from .preflight import check_evaluate_memory
+from .rundir import (claim_run_dir, clean_errors, hydra_cli, hydra_run_dir, prepare_run_dir, safe_print,
+                     write_json_atomic)
 
 POLICY_SCHEMES = ("ddpg", "policy")  # scheme names that mean "the checkpoint's trained policy"
 
@@ -44,14 +47,18 @@ POLICY_SCHEMES = ("ddpg", "policy")  # scheme names that mean "the checkpoint's 
 def evaluate(cfg: DictConfig, out_dir: str | Path) -> dict:
     """Run the evaluation described by an :class:`~ris_thz.config.EvaluateConfig` into ``out_dir``."""
     validate_evaluate_config(cfg, POLICY_SCHEMES)
+    check_unique_schemes(list(cfg.schemes))
     device = resolve_device(cfg.device)
+    check_evaluate_memory(cfg)  # pre-flight: the channel set is generated at once; refused with the key
     if any(s in POLICY_SCHEMES for s in cfg.schemes):  # a missing, unsafe or mismatched checkpoint fails here
         check_policy_sizes(checkpoint_state(cfg.checkpoint), cfg)
+        warn_scenario_shift(checkpoint_state(cfg.checkpoint), cfg)
     out = prepare_run_dir(out_dir, cfg)
     base = as_scenario_config(cfg.scenario)
     solver_options = OmegaConf.to_container(cfg.solver_options, resolve=True) if cfg.solver_options else {}
     classical = [s for s in cfg.schemes if s not in POLICY_SCHEMES]
     rows: list[dict] = []
+    load_ms: list[float] = []  # the policy's checkpoint load + env build, per distance
     for d in list(cfg.distances) or [base.distance_m]:
         scenario = as_scenario_config(base, distance_m=float(d))
         if int(scenario.subcarriers) > 1:  # wideband: band rates of the wideband schemes (module doc)
@@ -65,19 +72,24 @@ def evaluate(cfg: DictConfig, out_dir: str | Path) -> dict:
                             batch_size=cfg.batch_size, estimates=estimates, csi=cfg.csi)
         if any(s in POLICY_SCHEMES for s in cfg.schemes):
             rows += policy_rows(cfg.checkpoint, channels, scenario.bandwidth_hz, float(d), estimates=estimates,
-                                csi=cfg.csi)
+                                csi=cfg.csi, load_ms=load_ms)
     summary = summarize(rows)
     write_results_csv(out / "results.csv", rows)
     extra = {}
+    if load_ms:
+        extra["policy_load_ms"] = sum(load_ms) / len(load_ms)
     if int(base.subcarriers) > 1:
         extra["wideband"] = {"subcarriers": int(base.subcarriers), "rate": WIDEBAND_RATE}
     write_json_atomic(out / "summary.json", {"summary": summary, "num_channels": cfg.num_channels,
                                              "seed": cfg.seed, "scenario": dataclasses.asdict(base),
                                              "csi": csi_label(cfg.csi), **extra})
-    print(format_table(summary))
-    if extra:
-        print(f"wideband: {base.subcarriers} subcarriers; every sum rate is the {WIDEBAND_RATE}")
-    print(f"\nresults: {out / 'results.csv'}\nsummary: {out / 'summary.json'}")
+    safe_print(format_table(summary))
+    if "policy_load_ms" in extra:
+        print(f"policy: solve_time_ms is its inference per channel; checkpoint load + env build "
+              f"{extra['policy_load_ms']:.0f} ms once per distance, not counted")
+    if "wideband" in extra:
+        safe_print(f"wideband: {base.subcarriers} subcarriers; every sum rate is the {WIDEBAND_RATE}")
+    safe_print(f"\nresults: {out / 'results.csv'}\nsummary: {out / 'summary.json'}")
     return {"summary": summary, "rows": rows, "out_dir": str(out)}
 
 
@@ -100,18 +112,34 @@ def wideband_rows(cfg: DictConfig, scenario, distance_m: float, device, classica
 
 
 def policy_rows(checkpoint: str | None, channels, bandwidth_hz: float, distance_m: float, *, estimates=None,
-                csi=None) -> list[dict]:
+                csi=None, load_ms: list[float] | None = None) -> list[dict]:
     """Rows of the trained policy in ``checkpoint=`` (a training run dir or .pt file), held-out mode;
-    ``estimates``: imperfect CSI (the policy's input; rates scored on ``channels``), ``csi`` its setting."""
+    ``estimates``: imperfect CSI (the policy's input; rates scored on ``channels``), ``csi`` its setting.
+    ``solve_time_ms`` is the policy's inference per channel; the checkpoint load and env build (once per policy)
+    are appended to ``load_ms`` (issue 22: reported apart, not counted as the policy's cost)."""
     from .training import evaluate_policy
 
     algorithm = checkpoint_state(checkpoint)["config"]["agent"].get("algorithm", "ddpg")
-    t0 = time.perf_counter()
+    timing: dict = {}
     rate, _, _ = evaluate_policy(checkpoint, channels, refine_steps=None, device=channels.device,
-                                 estimates=estimates)
-    ms = 1e3 * (time.perf_counter() - t0) / realisations_of(channels)
-    return scheme_rows(f"{algorithm}_heldout", rate, bandwidth_hz=bandwidth_hz, solve_time_ms=ms,
-                       distance_m=distance_m, csi=csi)
+                                 estimates=estimates, timing=timing)
+    # solve_time_ms is what the policy costs in use (its steps on the batch); loading the checkpoint and
+    # building its env happen once per policy and are reported apart (issue 22)
+    if load_ms is not None:
+        load_ms.append(timing["load_ms"])
+    return scheme_rows(f"{algorithm}_heldout", rate, bandwidth_hz=bandwidth_hz,
+                       solve_time_ms=timing["inference_ms_per_channel"], distance_m=distance_m, csi=csi)
+
+
+
+def check_unique_schemes(schemes: list[str]) -> None:
+    """Every scheme once (a repeated one would write each channel twice into results.csv)."""
+    twice = sorted({s for s in schemes if schemes.count(s) > 1})
+    if twice:
+        raise ValueError(f"schemes: {', '.join(twice)} listed more than once; give each scheme once")
+    policy = [s for s in schemes if s in POLICY_SCHEMES]
+    if len(policy) > 1:
+        raise ValueError(f"schemes: {' and '.join(policy)} both name the trained policy of checkpoint=; give one")
 
 
 def checkpoint_state(checkpoint: str | None) -> dict:
@@ -128,7 +156,11 @@ def checkpoint_state(checkpoint: str | None) -> dict:
 
 def check_policy_sizes(state: dict, cfg: DictConfig) -> None:
     """The checkpoint's M, K, I, N_i against this evaluation's (ValueError naming the keys to pass)."""
+    from .training.policy import any_users
+
     keys = (("hop", "num_hops"), ("users", "users"), ("antennas", "antennas"), ("ris_elements", "ris_elements"))
+    if any_users(state["config"]):  # the GNN runs at any K (its weights are shared across users)
+        keys = tuple(k for k in keys if k[0] != "users")
     trained = state["config"].get("scenario", {})
     try:
         mismatch = [(short, trained[name], cfg.scenario[name]) for short, name in keys
@@ -142,10 +174,43 @@ def check_policy_sizes(state: dict, cfg: DictConfig) -> None:
                          f"{got}; pass {want}")
 
 
+PROVENANCE_IGNORED = {"num_hops", "users", "antennas", "ris_elements", "distance_m"}  # sizes: refused; distance: swept
+
+
+def _flat(node, prefix: str = "") -> dict:
+    if not isinstance(node, dict):
+        return {prefix: node}
+    out = {}
+    for key, value in node.items():
+        out.update(_flat(value, f"{prefix}.{key}" if prefix else str(key)))
+    return out
+
+
+def warn_scenario_shift(state: dict, cfg: DictConfig) -> list[str]:
+    """Checkpoint provenance: the scenario keys the policy was trained on that differ from this evaluation's
+    (sizes are refused by :func:`check_policy_sizes`, distances are what evaluate sweeps). A warning, not a
+    refusal: a policy under a scenario it did not see is a legitimate experiment, but it is said. The keys."""
+    import sys
+
+    trained = _flat(state.get("config", {}).get("scenario") or {})
+    here = _flat(OmegaConf.to_container(cfg.scenario, resolve=True))
+    differ = [k for k in sorted(set(trained) & set(here))
+              if k.split(".")[0] not in PROVENANCE_IGNORED and trained[k] != here[k]]
+    if differ:
+        shown = ", ".join(f"scenario.{k}={trained[k]!r} (here {here[k]!r})" for k in differ[:4])
+        more = f" and {len(differ) - 4} more" if len(differ) > 4 else ""
+        print(f"warning: checkpoint: the policy was trained on another scenario: {shown}{more}; its rows are "
+              "for a scenario it did not see", file=sys.stderr)
+    return differ
+
+
 @hydra.main(version_base=None, config_path=CONF_DIR, config_name="evaluate")
 @clean_errors
 def hydra_main(cfg: DictConfig) -> None:
-    evaluate(cfg, cfg.out_dir or hydra_run_dir("runs/evaluate/latest"))
+    out_dir = cfg.out_dir or hydra_run_dir("runs/evaluate/latest")
+    # one run per dir: a dir holding results (or a training run) is refused unless overwrite=true
+    with claim_run_dir(out_dir, overwrite=bool(cfg.get("overwrite"))):
+        evaluate(cfg, out_dir)
 
 
 main = hydra_cli(hydra_main, known_keys)  # Hydra's own errors as one line, exit code 2

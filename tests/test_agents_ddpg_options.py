@@ -22,7 +22,7 @@ from ris_thz.training.ddpg import build_ddpg
 
 torch.set_num_threads(1)
 
-SMALL = ["scenario=iid", "hop=1", "users=2", "antennas=4", "ris_elements=8", "budget=smoke", "network=small",
+SMALL = ["agent=ddpg", "scenario=iid", "hop=1", "users=2", "antennas=4", "ris_elements=8", "budget=smoke", "network=small",
          "network.actor_hidden=[32,32]", "network.critic_hidden=[32,32]", "env.norm_samples=64",
          "agent.batch_size=16", "eval_schemes=[zf_wf]", "logger.log_interval=5"]
 B = 16

@@ -79,7 +79,7 @@ def test_ddpg_scheme_loads_a_training_run_and_is_evaluated_on_the_same_channels(
 
     small = ["+experiment=iid_literature", "users=2", "antennas=2", "ris_elements=2"]
     with initialize_config_dir(config_dir=CONF_DIR, version_base=None):
-        train_cfg = compose("train", overrides=[*small, "budget=smoke", "network=small", "num_envs=4",
+        train_cfg = compose("train", overrides=["agent=ddpg", *small, "budget=smoke", "network=small", "num_envs=4",
                                                 "eval_schemes=[]", "env.norm_samples=32"])
     run(train_cfg, tmp_path / "train", progress=False)
     cfg = compose_eval([*small, "num_channels=4", "schemes=[zf_wf,ddpg]", f"checkpoint={tmp_path / 'train'}"])

@@ -128,3 +128,83 @@ def test_env_trains_over_the_distance_range():
     power = lambda g: torch.view_as_complex(g.contiguous()).abs().square().mean((-2, -1))  # noqa: E731
     # fixed distance: one power level (up to fading); the range spans ~20 dB of spreading loss
     assert float(power(g1).max() / power(g1).min()) > 10 * float(power(g0).max() / power(g0).min())
+
+
+def _train_cfg(tmp, *overrides):
+    from hydra import compose, initialize_config_dir
+
+    from ris_thz.config import CONF_DIR
+
+    base = ["scenario=paper_aperture", "hop=1", "users=2", "antennas=4", "ris_elements=8", "network.hidden=16",
+            "network.user_chains=2", "network.refine_steps=1", "network.rate_steps=1", "budget=smoke",
+            "num_envs=4", "eval_schemes=[zf_wf,align]", "budget.eval_polish_iters=0", "budget.num_threads=1",
+            f"out_dir={tmp}"]
+    with initialize_config_dir(config_dir=CONF_DIR, version_base=None):
+        return compose("train", overrides=[*base, *overrides])
+
+
+def test_users_range_draws_are_seeded_cover_the_range_and_the_policy_runs_outside_it(tmp_path):
+    """users_range=[2,4]: the K of every update comes from a seeded stream that covers {2, 3, 4} uniformly
+    (chi-square on 600 draws, 1 % critical value 9.21 at 2 dof); a smoke run trains one policy over it, and
+    that policy runs at K = 6 (outside the range) in evaluate, beside align, on the same channels."""
+    from ris_thz.config import effective_config
+    from ris_thz.evaluate import evaluate
+    from ris_thz.train import run
+    from ris_thz.training.sumrate import UsersRange
+
+    cfg = effective_config(_train_cfg(tmp_path / "a", "users_range=[2,4]"))
+    draws = [UsersRange(cfg, None, "cpu").generator for _ in range(2)]
+    a = torch.randint(2, 5, (600,), generator=draws[0])
+    b = torch.randint(2, 5, (600,), generator=draws[1])
+    assert torch.equal(a, b)
+    counts = torch.bincount(a - 2, minlength=3).double()
+    chi2 = float(((counts - 200.0) ** 2 / 200.0).sum())
+    assert chi2 < 9.21, counts
+    summary = run(_train_cfg(tmp_path / "run", "users_range=[2,4]"), tmp_path / "run", progress=False)
+    assert summary["policy_single_action"]["mean_sum_rate"] > 0
+    from hydra import compose, initialize_config_dir
+
+    from ris_thz.config import CONF_DIR
+
+    with initialize_config_dir(config_dir=CONF_DIR, version_base=None):
+        ecfg = compose("evaluate", overrides=["scenario=paper_aperture", "hop=1", "users=6", "antennas=4",
+                                              "ris_elements=8", "num_channels=4", "schemes=[rzf,policy]",
+                                              "distances=[5,10]", f"checkpoint={tmp_path / 'run'}",
+                                              f"out_dir={tmp_path / 'eval'}"])
+    rows = evaluate(ecfg, tmp_path / "eval")["rows"]
+    policy = [r for r in rows if r["scheme"] == "sumrate_heldout"]
+    assert len(policy) == 8 and {r["distance_m"] for r in policy} == {5.0, 10.0}
+    assert all(math.isfinite(r["sum_rate"]) and r["sum_rate"] > 0 for r in policy)
+
+
+@pytest.mark.parametrize("override, message", [
+    ("distance_range=[5,2]", "distance_range: must be null or \\[lo, hi\\]"),
+    ("distance_range=[0,2]", "distance_range: must be null or \\[lo, hi\\]"),
+    ("users_range=[0,3]", "users_range: must be null or \\[lo, hi\\]"),
+    ("users_range=[2,4] agent=ddpg network=gnn", "users_range: must be null unless agent=sumrate"),
+])
+def test_range_keys_refuse_bad_values(tmp_path, override, message):
+    from ris_thz.config import effective_config
+
+    with pytest.raises(ValueError, match=message):
+        effective_config(_train_cfg(tmp_path, *override.split()))
+
+
+def test_training_summary_reports_equal_time_and_the_inference_cost(tmp_path):
+    """The summary of a sumrate run: the single action's inference ms per channel (load / env build apart) and AO /
+    align stopped at that time per channel (issue 22), and the held-out result is the single action."""
+    from ris_thz.train import run
+
+    summary = run(_train_cfg(tmp_path, "eval_schemes=[zf_wf,ao]"), tmp_path, progress=False)
+    single = summary["policy_single_action"]
+    assert single["ms_per_channel"] > 0 and single["load_ms"] > 0
+    eq = summary["equal_time"]
+    assert eq["budget_ms_per_channel"] == single["ms_per_channel"]
+    for name, key in (("ao", "iterations"), ("align", "rounds")):
+        p = eq[name]
+        assert p[key] >= 0 and p["mean_sum_rate"] > 0 and "ratio_to_ao" in p
+        # the kept setting fits the budget, or it is the smallest one and says so
+        assert p["within_budget"] == (p["ms_per_channel"] <= eq["budget_ms_per_channel"])
+    assert summary["eval_refine_steps"] == 1
+    torch.testing.assert_close(torch.tensor(summary["schemes"]["sumrate_heldout"]["mean_sum_rate"]),
+                               torch.tensor(single["mean_sum_rate"]))

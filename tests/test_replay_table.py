@@ -15,7 +15,7 @@ from ris_thz.training.replay import REPLAY_KEYS, ChannelTableReplay, channel_tab
 
 def _cfg(*overrides):
     with initialize_config_dir(config_dir=CONF_DIR, version_base=None):
-        return effective_config(compose("train", overrides=["budget=smoke", "num_envs=3", *overrides]))
+        return effective_config(compose("train", overrides=["agent=ddpg", "budget=smoke", "num_envs=3", *overrides]))
 
 
 def _rollout(env, steps: int, seed: int = 0):

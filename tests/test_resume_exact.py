@@ -16,7 +16,7 @@ from pathlib import Path
 import pytest
 
 TIMING_COLUMNS = {"elapsed_s", "env_steps_per_s", "frames_per_s", "updates_per_s"}  # wall-clock, never equal
-BASE = ["+experiment=iid_literature", "network=small", "budget=smoke", "budget.episodes=4",
+BASE = ["agent=ddpg", "+experiment=iid_literature", "network=small", "budget=smoke", "budget.episodes=4",
         "budget.episode_steps=25", "budget.checkpoint_interval=7", "budget.init_random_frames=40",
         "budget.eval_refine_steps=3", "budget.eval_polish_iters=2", "logger.log_interval=1", "num_envs=4",
         "eval_schemes=[zf_wf]"]

@@ -63,7 +63,7 @@ def test_residual_needs_the_previous_action_in_the_state():
 
 def test_bandit_recipe_runs_and_reports_the_single_action(tmp_path):
     overrides = [
-        "scenario=iid", "hop=1", "users=2", "antennas=2", "ris_elements=2", "budget=smoke", "num_envs=8",
+        "agent=ddpg", "scenario=iid", "hop=1", "users=2", "antennas=2", "ris_elements=2", "budget=smoke", "num_envs=8",
         "network=small", "network.actor_hidden=[32,32]", "network.critic_hidden=[32,32]", "eval_schemes=[zf_wf]",
         "env.norm_samples=64", "agent.batch_size=32", "logger.log_interval=5", "budget.episode_steps=1",
         "budget.episodes=20", "env.reward_baseline=theta_one", "env.observe_prev_action=false",

@@ -17,14 +17,22 @@ def _compose(overrides=(), hydra_cfg=False):
 
 
 def test_defaults_compose_and_resolve():
+    """The default agent is the learner that measures best held-out (issue 22: sumrate + the GNN it brings);
+    agent=ddpg brings its own MLP preset, and network=<preset> still replaces either."""
     cfg = _compose()
-    assert cfg.agent.name == "ddpg" and cfg.network.name == "small" and cfg.budget.name == "quick"
+    assert cfg.agent.name == "sumrate" and cfg.network.name == "gnn" and cfg.budget.name == "quick"
     assert cfg.logger.backend == "csv" and cfg.mode == "heldout"
+    eff = effective_config(cfg)
+    assert eff.env.action_mode == "phases" and eff.env.keep_state  # the GNN reads the raw channels
+    OmegaConf.to_container(eff, resolve=True)
+    cfg = _compose(["agent=ddpg"])
+    assert cfg.agent.name == "ddpg" and cfg.network.name == "small"
     assert cfg.agent.actor_lr == cfg.lr  # mu_a defaults to the top-level lr
     eff = effective_config(cfg)
     assert eff.env.action_mode == "phases"  # agent=ddpg pins phases mode
     assert eff.env.episode_steps == cfg.budget.episode_steps
-    OmegaConf.to_container(eff, resolve=True)
+    assert _compose(["agent=ddpg", "network=paper"]).network.name == "paper"
+    assert _compose(["network=small"]).agent.name == "sumrate"
 
 
 def test_paper_knobs_reach_the_scenario():
@@ -78,7 +86,7 @@ def test_sweep_overrides_parse_and_every_point_composes():
     (["env.action_mode=full"], "full", "zf_wf"),
 ])
 def test_explicit_env_keys_win_over_the_agent_preset(overrides, action_mode, precoder):
-    eff = effective_config(_compose(overrides))
+    eff = effective_config(_compose(["agent=ddpg", *overrides]))  # the DDPG presets (the default is sumrate)
     assert (eff.env.action_mode, eff.env.phases_precoder) == (action_mode, precoder)
 
 

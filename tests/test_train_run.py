@@ -17,7 +17,7 @@ from ris_thz.evaluation import heldout_set as heldout_channels
 from ris_thz.training import run
 
 TINY = [
-    "scenario=iid", "hop=1", "users=2", "antennas=2", "ris_elements=2", "budget=smoke", "num_envs=8",
+    "agent=ddpg", "scenario=iid", "hop=1", "users=2", "antennas=2", "ris_elements=2", "budget=smoke", "num_envs=8",
     "network=small", "network.actor_hidden=[32,32]", "network.critic_hidden=[32,32]", "eval_schemes=[zf_wf]",
     "env.norm_samples=64", "agent.batch_size=32", "logger.log_interval=5",
 ]

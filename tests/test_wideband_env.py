@@ -4,6 +4,7 @@ S = 1 = the narrowband env."""
 
 from __future__ import annotations
 
+import numpy as np
 import pytest
 import torch
 from envcfg import env_cfg
@@ -78,6 +79,32 @@ def test_wideband_reward_is_the_band_rate_of_tied_phases():
     assert torch.equal(torch.view_as_complex(nxt["prev_action", "theta_1"].contiguous()), theta[0])
 
 
+def numpy_zf_wf_band_rate(band, phases_rows, power: float) -> np.ndarray:
+    """(1 / S) sum_s sum_k log2(1 + p_ks / (sigma^2 ||pinv_k||^2)) per realisation: ZF (pseudo-inverse
+    directions) with water-filling p_ks = max(0, mu - sigma^2 ||pinv_k||^2), sum_k p_ks = P (mu by bisection), on
+    every subcarrier row, in numpy (the test's own twin of zf_wf and the band rate)."""
+    S = band.meta["subcarriers"]
+    H, g, w = band.H[0].numpy(), band.g.numpy(), band.w.numpy()
+    th = phases_rows[0].numpy()
+    out = np.zeros(w.shape[0])
+    for r in range(w.shape[0]):
+        h = g[r] @ np.diag(th[r]) @ H[r] + w[r]
+        inv = band.noise_power * np.sum(np.abs(np.linalg.pinv(h)) ** 2, axis=0)  # sigma^2 ||pinv_k||^2
+        lo, hi = 0.0, power + inv.max()
+        for _ in range(200):
+            mu = 0.5 * (lo + hi)
+            lo, hi = (mu, hi) if np.maximum(mu - inv, 0).sum() < power else (lo, mu)
+        out[r] = np.log2(1 + np.maximum(mu - inv, 0) / inv).sum()
+    return out.reshape(-1, S).mean(1)
+
+
+def random_profile(band, seed: int):
+    """The first profile wideband_random_search draws with ``seed`` (tries = 1): phi ~ U[0, 2 pi)^N."""
+    gen = make_generator(seed)
+    B, N = band.batch_size // band.meta["subcarriers"], band.ris_elements[0]
+    return [torch.polar(torch.ones(B, N), 2 * torch.pi * torch.rand(B, N, generator=gen)).to(band.dtype)]
+
+
 def test_ttd_env_rewards_the_true_time_delay_profile_and_random_search_follows():
     """scenario.ris_ttd: the env's rows are the TTD elements' phases of its action (beamforming.wideband.band_phases
     with ris_ttd: unwrapped at f_c, scaled by f_s / f_c), the centre subcarrier keeps the action's phase, and the
@@ -96,9 +123,12 @@ def test_ttd_env_rewards_the_true_time_delay_profile_and_random_search_follows()
     torch.testing.assert_close(nxt["reward"].squeeze(-1), rate.to(torch.float32), rtol=1e-5, atol=0)
     band, _ = wideband_heldout(ScenarioConfig(kind="geometric", num_hops=1, users=2, antennas=4, ris_elements=8,
                                               **WIDE), 3, 0, "cpu")
-    flat, _ = wideband_random_search(band, 4, power=1.0, seed=0)
-    ttd, _ = wideband_random_search(band, 4, power=1.0, seed=0, ris_ttd=True)
-    assert not torch.equal(flat, ttd)  # N_i = 8 barely squints: the TTD profiles' rates differ in the last digits
+    # one profile, flat and TTD-realised: each rate is the numpy ZF-WF band rate of that profile's rows
+    theta = random_profile(band, 0)
+    for ttd in (False, True):
+        rate, _ = wideband_random_search(band, 1, power=1.0, seed=0, ris_ttd=ttd)
+        want = numpy_zf_wf_band_rate(band, band_phases(theta, band, ris_ttd=ttd), 1.0)
+        np.testing.assert_allclose(rate.numpy(), want, rtol=1e-4)
     with pytest.raises(ValueError, match="ris_ttd"):
         wide_env(S=1, scenario={"ris_ttd": True})
     with pytest.raises(ValueError, match="ris_ttd"):
@@ -168,9 +198,10 @@ def test_wideband_schemes_and_random_search():
                                 solver_options={"ao": {"restarts": 1, "max_iters": 3}, "random": {"tries": 4}})
     rates = {r["scheme"]: r["sum_rate"] for r in rows if r["channel"] == 0}
     assert rates["wb_center"] > rates["zf_wf"] > 0 and rates["random"] > 0
-    # one random profile = the band rate of that profile with ZF-WF per subcarrier
+    # one random profile = the band rate of that profile with ZF-WF per subcarrier (the numpy twin)
     rs, _ = wideband_random_search(band, 1, power=10.0, seed=3)
-    assert rs.shape == (2,) and bool((rs > 0).all())
+    want = numpy_zf_wf_band_rate(band, band_phases(random_profile(band, 3), band), 10.0)
+    np.testing.assert_allclose(rs.numpy(), want, rtol=1e-4)
     with pytest.raises(ValueError, match="no wideband meaning"):
         run_wideband_schemes(band, centre, ["ao"], power=10.0, bandwidth_hz=12e9)
 

@@ -4,6 +4,7 @@
 # several updates per env step.
 defaults:
   - ddpg_schema
+  - /network@_global_.network: small   # the agent's network preset (network=<preset> replaces it)
   - _self_
 
 name: ddpg

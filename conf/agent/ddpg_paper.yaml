@@ -3,6 +3,7 @@
 # mu^(t) = lambda mu^(t-1) is read as mu <- (1 - lambda) mu per episode (see AgentConfig.lr_decay_mode).
 defaults:
   - ddpg_schema
+  - /network@_global_.network: small   # the agent's network preset (network=<preset> replaces it)
   - _self_
 
 name: ddpg_paper

@@ -2,6 +2,7 @@
 # RIS phases, the precoder is computed in closed form / by unrolled WMMSE inside the differentiable objective.
 defaults:
   - sumrate_schema
+  - /network@_global_.network: gnn   # the agent's network preset (network=<preset> replaces it)
   - _self_
 
 name: sumrate

@@ -4,6 +4,7 @@
 # per `policy_delay` critic updates (ris_thz/agents/td3.py; DDPG's training loop).
 defaults:
   - td3_schema
+  - /network@_global_.network: small   # the agent's network preset (network=<preset> replaces it)
   - _self_
 
 name: td3

@@ -46,7 +46,8 @@ from torch import nn
 from ..envs import unwrap
 from .config import GNNConfig
 from ..envs.layout import complex_to_features
-from ..beamforming.alignment import chain_sum_rates, hop_user_factor, sum_rate_direction, user_alignment
+from ..beamforming.alignment import (chain_sum_rates, hop_beam_gains, hop_user_factor, sum_rate_direction,
+                                     user_alignment)
 from ..system import cascaded_channel, feasible_phases, tie_phases
 
 Tensor = torch.Tensor
@@ -162,7 +163,11 @@ def _complex_out(x: Tensor) -> Tensor:
 
 def _beam_phases_weighted(G: Tensor, v: Tensor, a: Tensor) -> Tensor:
     """sum_k a_k conj(G_k v_k) / rms_k: [B, N] complex (G [B, K, N, M], v [B, K, M], a [B, K] real)."""
-    t = (G @ v.to(G.dtype).unsqueeze(-1)).squeeze(-1)  # [B, K, N] = G_k v_k
+    return _weighted_alignment((G @ v.to(G.dtype).unsqueeze(-1)).squeeze(-1), a)
+
+
+def _weighted_alignment(t: Tensor, a: Tensor) -> Tensor:
+    """sum_k a_k conj(t_k) / rms_k: [B, N] complex from the per-user gains t_k = G_k v_k [B, K, N]."""
     rms = t.abs().square().mean(-1, keepdim=True).sqrt()
     t = t / rms.clamp_min(torch.finfo(rms.dtype).tiny)
     return (a.to(t.dtype).unsqueeze(-1) * t.conj()).sum(-2)
@@ -293,9 +298,9 @@ class GNNPolicy(nn.Module):
         for s in range(self.refine_steps):
             for i in range(self.I):
                 rows = tied(theta)
-                Gi = hop_user_factor(H, g, rows, i)  # [B, K, N_i, M] at the current other-hop phases
                 h = cascaded_channel(H, g, w, rows)  # [B, K, M]
-                new = _beam_phases_weighted(Gi, h.conj(), a_rows)
+                # G_k^(i) conj(h_k) at the current other-hop phases, without the [B, K, N_i, M] tensor
+                new = _weighted_alignment(hop_beam_gains(H, g, rows, i, h.conj()), a_rows)
                 if S_obs > 1:
                     new = new.reshape(-1, S_obs, new.shape[-1]).sum(1)
                 theta[i] = feasible_phases(new + keep[s].to(new.real.dtype) * theta[i], self.hardware, True)

@@ -33,6 +33,14 @@ def hop_user_factor(H: Sequence[Tensor], g: Tensor, phases: Sequence[Tensor], ho
     return L.unsqueeze(-1) * R.unsqueeze(-3)
 
 
+def hop_beam_gains(H: Sequence[Tensor], g: Tensor, phases: Sequence[Tensor], hop: int, beams: Tensor) -> Tensor:
+    """G_k^(i) v_k for every user k without building G [B, K, N_i, M]: l_k * (R_i v_k), [B, K, N_i]
+    (``beams`` v [B, K, M]; R_i, l_k from :func:`ris_thz.system.hop_factors`). One [N_i, M] x [M, K] product
+    per channel instead of K [N_i, M] x [M] products on a K-fold tensor (and its backward)."""
+    R, L = hop_factors(H, g, phases, hop)
+    return L * (R @ beams.to(R.dtype).transpose(-2, -1)).transpose(-2, -1)
+
+
 @torch.no_grad()
 def user_alignment(H: Sequence[Tensor], g: Tensor, w: Tensor, rounds: int,
                    hardware=None) -> tuple[list[Tensor], Tensor]:
@@ -49,16 +57,31 @@ def user_alignment(H: Sequence[Tensor], g: Tensor, w: Tensor, rounds: int,
         gain [B, K]: ||h_k||^2 of user k under its own chain's phases, in the units of the inputs squared).
     """
     B, K, M = w.shape
-    Hr = [h.repeat_interleave(K, 0) for h in H]  # chain b * K + k = user k of channel b
-    gr, wr = g.reshape(B * K, 1, -1), w.reshape(B * K, 1, M)
-    theta = [torch.ones(B * K, h.shape[1], dtype=w.dtype, device=w.device) for h in H]
+    # chain k of channel b holds its own phases theta_i[b, k]: every product below is a [K, N] x [N, N'] matrix
+    # product per channel (row k carries chain k), never a K-fold copy of H
+    theta = [torch.ones(B, K, h.shape[1], dtype=w.dtype, device=w.device) for h in H]
     for _ in range(int(rounds)):
         for i in range(len(H)):
-            G = hop_user_factor(Hr, gr, theta, i)[:, 0]  # [BK, N_i, M]
-            v = cascaded_channel(Hr, gr, wr, theta)[:, 0].conj()  # MRT to the chain's user
-            theta[i] = feasible_phases((G @ v.unsqueeze(-1)).squeeze(-1).conj(), hardware)
-    gain = cascaded_channel(Hr, gr, wr, theta)[:, 0].abs().square().sum(-1).reshape(B, K)
-    return [t.reshape(B, K, -1) for t in theta], gain
+            v = _chain_channels(H, g, w, theta).conj()  # MRT to the chain's user [B, K, M]
+            y = v @ H[0].transpose(-2, -1)  # R_i v_k, from the BS side: [B, K, N_1] ... [B, K, N_i]
+            for j in range(1, i + 1):
+                y = (y * theta[j - 1]) @ H[j].transpose(-2, -1)
+            l = g  # l_k^(i) from the user side: [B, K, N_I] ... [B, K, N_i]
+            for j in range(len(H) - 1, i, -1):
+                l = (l * theta[j]) @ H[j]
+            theta[i] = feasible_phases((l * y).conj(), hardware)  # conj(G_k^(i) v_k), G_k v_k = l_k * (R_i v_k)
+    gain = _chain_channels(H, g, w, theta).abs().square().sum(-1)
+    return theta, gain
+
+
+def _chain_channels(H: Sequence[Tensor], g: Tensor, w: Tensor, theta: Sequence[Tensor]) -> Tensor:
+    """h_k [B, K, M] of user k under its own chain's phases theta_i[:, k] (eq. sys_1, from the user side)."""
+    if not H:  # I = 0: the direct links only
+        return w
+    x = g
+    for H_i, t in zip(reversed(H), reversed(theta)):
+        x = (x * t) @ H_i
+    return x + w
 
 
 @torch.no_grad()
@@ -90,7 +113,8 @@ def sum_rate_direction(H: Sequence[Tensor], g: Tensor, w: Tensor, phases: Sequen
     For one user with MRT this is the alignment step of :func:`user_alignment` (v = conj(h) scaled); with K users
     it weighs every user's beam by what it adds to the sum rate and subtracts the interference it causes."""
     h = cascaded_channel(H, g, w, phases)  # [B, K, M]
-    F = unrolled_wmmse(h, int(precoder_iters), 1.0, 1.0)  # [B, M, K]
+    with torch.no_grad():  # F is held fixed: no gradient flows through the precoder's own iterations
+        F = unrolled_wmmse(h, int(precoder_iters), 1.0, 1.0)  # [B, M, K]
     a = h @ F  # [B, K, K]: a[k, j] = h_k f_j
     p = a.abs().square()
     total = p.sum(-1) + 1.0
@@ -98,6 +122,5 @@ def sum_rate_direction(H: Sequence[Tensor], g: Tensor, w: Tensor, phases: Sequen
     K = a.shape[-1]
     off = 1.0 - torch.eye(K, dtype=p.dtype, device=p.device)
     c = a * (1.0 / total.unsqueeze(-1) - off / interference.unsqueeze(-1)).to(a.dtype)
-    v = c.conj() @ F.transpose(-2, -1).detach()  # [B, K, M]: v_k = sum_j conj(c_kj) f_j, F held fixed
-    G = hop_user_factor(H, g, phases, hop)  # [B, K, N_i, M]
-    return (G @ v.unsqueeze(-1)).squeeze(-1).sum(-2).conj()
+    v = c.conj() @ F.transpose(-2, -1)  # [B, K, M]: v_k = sum_j conj(c_kj) f_j
+    return hop_beam_gains(H, g, phases, hop, v).sum(-2).conj()

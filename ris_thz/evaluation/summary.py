@@ -55,17 +55,56 @@ def refinement(channels: Channels, phases: list[torch.Tensor], *, solver: str, i
     return out
 
 
+EQUAL_TIME_AO_ITERS = (1, 2, 4, 8, 16, 32, 64)  # AO iteration counts tried against the policy's time
+EQUAL_TIME_ALIGN_ROUNDS = (0, 1, 2, 3, 5, 10)  # align rounds tried (10 = the scheme's default)
+
+
+def equal_time(channels: Channels, budget_ms: float, *, power: float, seed: int,
+               estimates: Channels | None = None) -> dict[str, Any]:
+    """AO and ``align`` stopped at the policy's own wall time per channel (issue 22): "faster" and "better" as
+    separate numbers. AO runs from theta = 1 (one start, no screening, exactly k iterations) for k in
+    :data:`EQUAL_TIME_AO_ITERS`, ``align`` with r rounds (its choice among the K chains by the RZF sum rate, the
+    cheap closed form: with WMMSE it costs ~1 s per channel at K = 32) for r in
+    :data:`EQUAL_TIME_ALIGN_ROUNDS`; each keeps the largest setting whose measured ms per channel fits
+    ``budget_ms`` (``within_budget`` false: even the smallest did not, its numbers are given)."""
+    from ..beamforming import solve
+
+    def largest_within(name: str, key: str, values, options) -> dict[str, Any]:
+        kept = None
+        for v in values:
+            t0 = time.perf_counter()
+            rate = solve(name, channels, power=power, generator=make_generator(seed, channels.device),
+                         design_channels=estimates, **options(v)).sum_rate.double().cpu()
+            ms = 1e3 * (time.perf_counter() - t0) / channels.batch_size
+            if kept is not None and ms > budget_ms:
+                break
+            kept = {key: int(v), "mean_sum_rate": float(rate.mean()), "ms_per_channel": ms,
+                    "within_budget": bool(ms <= budget_ms)}
+            if ms > budget_ms:
+                break
+        return kept
+
+    ao = lambda k: {"phase_init": "ones", "restarts": 1, "screen": 1, "max_iters": k, "tol": 0.0,  # noqa: E731
+                    "patience": k + 1, "theta_one_floor": False}
+    return {"budget_ms_per_channel": float(budget_ms),
+            "ao": largest_within("ao", "iterations", EQUAL_TIME_AO_ITERS, ao),
+            "align": largest_within("align", "rounds", EQUAL_TIME_ALIGN_ROUNDS,
+                                    lambda r: {"rounds": r, "precoder": "wmmse3"})}
+
+
 def policy_summary(*, label: str, mode: str, channels: Channels, seed: int, power: float, bandwidth_hz: float,
                    schemes: Sequence[str], policy_rate: torch.Tensor, policy_ms: float, single_rate: torch.Tensor,
                    tries: int, refine_steps: int, precoder: str = "auto", single_phases: list | None = None,
                    polish_solver: str = "ao", polish_iters: int = 0, estimates: Channels | None = None,
-                   csi=None) -> dict[str, Any]:
+                   csi=None, single_timing: dict | None = None) -> dict[str, Any]:
     """The learner's result ``policy_rate`` [B] (best-of-T or single action, as its mode defines) and its
     ``single_rate`` [B] (one deterministic action, phases ``single_phases``) beside ``schemes``, random search
     with ``tries`` draws (the same number of evaluated actions, each with the learner's ``precoder``) and, with
     ``polish_iters`` > 0, :func:`refinement` of the single action, on ``channels`` (seed ``seed``).
     ``estimates`` / ``csi``: imperfect CSI -- every scheme designs on the estimate and is scored on ``channels``
-    (the learner's rates must be so too); the summary's ``csi`` names the setting."""
+    (the learner's rates must be so too); the summary's ``csi`` names the setting. ``single_timing``: the single
+    action's ``inference_ms_per_channel`` / ``load_ms`` (:func:`ris_thz.training.evaluate_policy`); then AO and
+    ``align`` at that time per channel are reported too (:func:`equal_time`)."""
     skipped: dict[str, str] = {}
     rows = run_schemes(channels, list(schemes), power=power, bandwidth_hz=bandwidth_hz, seed=seed, skipped=skipped,
                        estimates=estimates, csi=csi)
@@ -87,7 +126,17 @@ def policy_summary(*, label: str, mode: str, channels: Channels, seed: int, powe
         entry["random_phases_mean_sum_rate"] = float(rs1.double().mean())
     if classical:
         entry["ratio_to"] = ratios(entry["mean_sum_rate"], classical)
+    if single_timing:
+        entry["ms_per_channel"] = float(single_timing["inference_ms_per_channel"])
+        entry["load_ms"] = float(single_timing["load_ms"])
     summary["policy_single_action"] = entry
+    if single_timing and channels.num_hops > 0:
+        eq = equal_time(channels, entry["ms_per_channel"], power=power, seed=seed + 4, estimates=estimates)
+        if "ao" in table and table["ao"]["mean_sum_rate"] > 0:
+            for key in ("ao", "align"):
+                eq[key]["ratio_to_ao"] = eq[key]["mean_sum_rate"] / table["ao"]["mean_sum_rate"]
+            entry["ratio_to_ao"] = entry["mean_sum_rate"] / table["ao"]["mean_sum_rate"]
+        summary["equal_time"] = eq
     if polish_iters > 0 and single_phases and channels.num_hops > 0:
         polished = refinement(channels, single_phases, solver=polish_solver, iters=polish_iters, power=power,
                               seed=seed + 3, estimates=estimates)
@@ -167,7 +216,16 @@ def format_summary(summary: dict, out: Path) -> str:
     if single:
         extra = (f" (one random phase draw: {single['random_phases_mean_sum_rate']:.3f})"
                  if "random_phases_mean_sum_rate" in single else "")
-        lines.append(f"{'policy, 1 action':<16} {single['mean_sum_rate']:>13.3f}   deterministic, no search{extra}")
+        ms = f", {single['ms_per_channel']:.2f} ms/channel" if "ms_per_channel" in single else ""
+        lines.append(f"{'policy, 1 action':<16} {single['mean_sum_rate']:>13.3f}   deterministic, no search{ms}{extra}")
+    eq = summary.get("equal_time")
+    if eq:
+        for name, key in (("ao", "iterations"), ("align", "rounds")):
+            p = eq[name]
+            fit = "" if p["within_budget"] else " (over the policy's time: its smallest setting)"
+            vs_ao = f" = {p['ratio_to_ao']:.3f} of full ao" if "ratio_to_ao" in p else ""
+            lines.append(f"{name + ' equal time':<16} {p['mean_sum_rate']:>13.3f}   {p[key]} {key}, "
+                         f"{p['ms_per_channel']:.2f} ms/channel{fit}{vs_ao}")
     polished = summary.get("policy_refined")
     if polished:
         steps = f"{polished['iterations']} {polished['solver']}"

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import time
+
 from pathlib import Path
 
 import torch
@@ -27,8 +29,24 @@ def policy_env(cfg, channels: Channels, *, steps: int, device, stats: dict | Non
     cfg.env.keep_state = True
     if "csi" in cfg:
         cfg.csi.nmse = 0.0  # the env draws no estimate of its own: ``estimates`` is the evaluation's
+    if any_users(cfg) and channels.num_users != int(cfg.scenario.users):
+        # the GNN at another K (issue 22): it reads the raw channels, so the flat observation (whose whitening
+        # statistics have the training K's size) is served unwhitened
+        cfg.scenario.users, cfg.env.normalization, stats = channels.num_users, "none", None
     return make_env(cfg, batch_size=realisations_of(channels), device=device, channels=channels.to(device), stats=stats,
                     estimates=None if estimates is None else estimates.to(device))
+
+
+def policy_steps(cfg) -> int:
+    """Policy steps per held-out channel: ``budget.eval_refine_steps``, except 1 for the critic-free learner
+    (deterministic and blind to its previous action: every further step repeats the first)."""
+    return 1 if str(cfg.agent.get("algorithm", "")) == "sumrate" else int(cfg.budget.eval_refine_steps)
+
+
+def any_users(cfg) -> bool:
+    """Whether the run's policy runs at any number of users K (``network=gnn`` with ``arch=gnn``)."""
+    net = cfg.get("network", {}) or {}
+    return net.get("kind") == "gnn" and net.get("arch", "gnn") == "gnn"
 
 
 def load_policy(checkpoint_path_or_run_dir: str | Path, channels: Channels, *, steps: int | None = None, device,
@@ -37,12 +55,14 @@ def load_policy(checkpoint_path_or_run_dir: str | Path, channels: Channels, *, s
     the registered builder of the run's ``agent.algorithm``. ``steps`` None -> ``budget.eval_refine_steps``."""
     state = load_checkpoint(checkpoint_path_or_run_dir, map_location=device)
     cfg = structured_config(state["config"])
-    steps = int(cfg.budget.eval_refine_steps if steps is None else steps)
+    steps = int(policy_steps(cfg) if steps is None else steps)
     if steps < 1:
         raise ValueError(f"refine_steps: must be >= 1, got {steps}")
     sc = cfg.scenario
     trained = (int(sc.antennas), int(sc.users), int(sc.num_hops), [int(sc.ris_elements)] * int(sc.num_hops))
     given = (channels.num_antennas, channels.num_users, channels.num_hops, list(channels.ris_elements))
+    if any_users(cfg):  # the equivariant GNN shares its weights across users: it runs at any K (issue 22)
+        trained, given = trained[:1] + trained[2:], given[:1] + given[2:]
     if trained != given:
         raise ValueError(f"channels: the policy was trained for antennas M={trained[0]}, users K={trained[1]}, "
                          f"hop I={trained[2]}, ris_elements N_i={trained[3]}; got M={given[0]}, K={given[1]}, "
@@ -57,7 +77,8 @@ def load_policy(checkpoint_path_or_run_dir: str | Path, channels: Channels, *, s
 
 def evaluate_policy(checkpoint_path_or_run_dir: str | Path, channels: Channels, *, refine_steps: int | None = None,
                     device: torch.device | str | None = None, noise_sigma: float | None = None,
-                    estimates: Channels | None = None) -> tuple[Tensor, Tensor, list[Tensor]]:
+                    estimates: Channels | None = None, timing: dict | None = None
+                    ) -> tuple[Tensor, Tensor, list[Tensor]]:
     """Best feasible action of the trained policy on every channel of ``channels``.
 
     Args:
@@ -72,14 +93,30 @@ def evaluate_policy(checkpoint_path_or_run_dir: str | Path, channels: Channels, 
         estimates: imperfect CSI, the BS's estimate of ``channels`` (:func:`ris_thz.channel.csi.estimate_for`):
             the policy's input; the rates are scored on ``channels``. None: perfect CSI.
 
+        timing: a dict to fill with ``load_ms`` (checkpoint load, env and network build: once per policy) and
+            ``inference_ms_per_channel`` (the policy's steps on the batch -- forward passes, the env's precoder
+            and reward -- per channel: what the policy costs in use).
+
     Returns:
         (sum_rate [B] float64 on CPU, F [B, M, K] complex, phases: I tensors [B, N_i] complex).
     """
     device = torch.device(device) if device is not None else channels.device
+    t0 = time.perf_counter()
     actor, cfg, env, steps = load_policy(checkpoint_path_or_run_dir, channels, steps=refine_steps, device=device,
                                          estimates=estimates)
     sigma = float(cfg.agent.get("eval_noise_sigma", 0.0)) if noise_sigma is None else float(noise_sigma)
     gen = torch.Generator(device=device)
     gen.manual_seed(int(cfg.seed) + 1)
+    _synchronize(device)
+    t1 = time.perf_counter()
     best = run_policy(env, actor, steps, noise_sigma=sigma, generator=gen)
+    _synchronize(device)
+    if timing is not None:
+        timing["load_ms"] = 1e3 * (t1 - t0)
+        timing["inference_ms_per_channel"] = 1e3 * (time.perf_counter() - t1) / max(1, int(env.batch_size[0]))
     return best.sum_rate.cpu(), best.F, best.phases
+
+
+def _synchronize(device) -> None:
+    if torch.device(device).type == "cuda":
+        torch.cuda.synchronize(device)

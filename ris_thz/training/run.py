@@ -14,6 +14,7 @@ classical schemes are the wideband ones (:mod:`ris_thz.evaluation.wideband`).
 
 from __future__ import annotations
 
+import logging
 import time
 import warnings
 from pathlib import Path
@@ -32,18 +33,23 @@ from ..envs import make_env
 from ..evaluation import heldout_set
 from ..evaluation.summary import format_summary, policy_summary
 from ..logger import MetricsLogger
-from ..rundir import prepare_run_dir, write_json_atomic
+from ..preflight import check_train_memory
+from ..rundir import STOP, RunInterrupted, prepare_run_dir, safe_print, signal_name, write_json_atomic
 from .ddpg import METRIC_FIELDS
-from .policy import evaluate_policy
+from .policy import evaluate_policy, policy_steps
 from .registry import get_agent
 from .resume import REPLAY_NAME, load_rng_state, rng_state
 from .state import RunState, TrainContext
+
+log = logging.getLogger(__name__)
 
 
 def resolve_run(cfg: DictConfig, out_dir: str | Path) -> tuple[DictConfig, Path, dict | None]:
     """(effective config, run dir, checkpoint state or None): a resumed run continues with the config it
     started with, in its own dir."""
     if not cfg.get("resume"):
+        check_composed(cfg)
+        check_train_memory(cfg, only=("num_envs",))  # before the replay check, which would blame its buffer
         return effective_config(cfg), Path(out_dir), None
     state = load_checkpoint(cfg.resume)
     saved = structured_config(state["config"])
@@ -52,6 +58,42 @@ def resolve_run(cfg: DictConfig, out_dir: str | Path) -> tuple[DictConfig, Path,
     run_dir = Path(cfg.resume) if Path(cfg.resume).is_dir() else Path(cfg.resume).parent
     load_replay_file(run_dir, state)
     return saved, run_dir, state
+
+
+def check_composed(cfg: DictConfig) -> None:
+    """What the effective config would replace silently: ``env.episode_steps`` < 1 (training takes T from
+    ``budget.episode_steps``) and a scheme listed twice in ``eval_schemes`` (ValueError naming the key)."""
+    steps = cfg.env.get("episode_steps") if "env" in cfg else None
+    if isinstance(steps, int) and not isinstance(steps, bool) and steps < 1:
+        raise ValueError(f"env.episode_steps: must be an integer >= 1, got {steps} (training takes the episode "
+                         "length T from budget.episode_steps: set budget.episode_steps=<T>)")
+    schemes = list(cfg.get("eval_schemes") or [])
+    twice = sorted({s for s in schemes if schemes.count(s) > 1})
+    if twice:
+        raise ValueError(f"eval_schemes: {', '.join(twice)} listed more than once; give each scheme once")
+
+
+def set_threads(cfg: DictConfig) -> None:
+    """``budget.num_threads`` (> 0) torch intra-op threads, capped to the cores this process may use with a
+    warning (more threads than cores only oversubscribes them: 28x slower on 2 cores at 1024; and 100000
+    segfaults inside OpenMP)."""
+    threads = int(cfg.budget.num_threads)
+    if threads <= 0:
+        return
+    cores = usable_cores()
+    if threads > cores:
+        log.warning("budget.num_threads: %d > the %d core(s) this process may use; using %d", threads, cores, cores)
+        threads = cores
+    torch.set_num_threads(threads)
+
+
+def usable_cores() -> int:
+    import os
+
+    try:
+        return max(1, len(os.sched_getaffinity(0)))
+    except (AttributeError, OSError):
+        return max(1, os.cpu_count() or 1)
 
 
 def checkpoint(path: Path, ctx: TrainContext) -> None:
@@ -95,8 +137,8 @@ def run(cfg: DictConfig, out_dir: str | Path, *, progress: bool = True) -> dict[
     """Train, checkpoint, evaluate; returns the summary dict (also written to ``summary.json``)."""
     cfg, out_dir, resume_state = resolve_run(cfg, out_dir)
     device = resolve_device(cfg.device)
-    if int(cfg.budget.num_threads) > 0:
-        torch.set_num_threads(int(cfg.budget.num_threads))
+    check_train_memory(cfg)  # pre-flight: refused with the dominating key before anything is allocated
+    set_threads(cfg)
     torch.manual_seed(int(cfg.seed))
     out = prepare_run_dir(out_dir, cfg)
     spec = get_agent(cfg.agent.algorithm)
@@ -122,8 +164,13 @@ def run(cfg: DictConfig, out_dir: str | Path, *, progress: bool = True) -> dict[
         ctx = TrainContext(cfg, env, learner, state, logger, save=lambda: checkpoint(out / CHECKPOINT_NAME, ctx),
                            device=device, label=label, resumed=resume_state is not None, progress=progress,
                            resume_state=resume_state)
-        stats = spec.train(ctx)
+        with STOP.deferring():  # SIGINT / SIGTERM: the trainer stops at the end of its step
+            stats = spec.train(ctx)
         ctx.save()
+        if STOP.requested is not None:
+            name = signal_name(STOP.requested)
+            raise RunInterrupted(STOP.requested, f"{name} at step {state.step} of {ctx.total_steps}: "
+                                 f"{CHECKPOINT_NAME} saved in {out}; continue with resume={out}")
         summary = evaluate_run(cfg, out, label, eval_set, eval_seed, state, device)
         summary["train"] = train_summary(stats, state, learner, int(env.batch_size[0]))
         write_json_atomic(out / "summary.json", summary)
@@ -132,7 +179,7 @@ def run(cfg: DictConfig, out_dir: str | Path, *, progress: bool = True) -> dict[
     finally:
         logger.close()
     if progress:
-        print(format_summary(summary, out))
+        safe_print(format_summary(summary, out))
     return summary
 
 
@@ -141,21 +188,24 @@ def evaluate_run(cfg: DictConfig, out: Path, label: str, eval_set, eval_seed: in
     checkpointed policy's best of ``budget.eval_refine_steps`` steps) and its single action, beside the
     classical schemes and random search with as many tries."""
     scenario = as_scenario_config(cfg.scenario)
-    steps = int(cfg.budget.eval_refine_steps)
+    steps = policy_steps(cfg)
     estimates = estimate_or_none(eval_set, cfg.get("csi"), eval_seed)  # imperfect CSI: what all schemes see
     t0 = time.perf_counter()
     single = None
+    timing: dict = {}  # the policy's inference per channel, its checkpoint load / env build apart (issue 22)
     if cfg.mode == "online":
         rate, tries = state.best.sum_rate.cpu(), state.step
     else:
-        rate, _, phases = evaluate_policy(out, eval_set, refine_steps=steps, device=device, estimates=estimates)
+        rate, _, phases = evaluate_policy(out, eval_set, refine_steps=steps, device=device, estimates=estimates,
+                                          timing=timing)
         tries = steps
         if steps == 1 and not float(cfg.agent.get("eval_noise_sigma", 0.0)):
             single, single_phases = rate, phases  # one noiseless step is the single action: do not run it twice
-    ms = 1e3 * (time.perf_counter() - t0) / realisations_of(eval_set)
+    ms = timing.get("inference_ms_per_channel", 1e3 * (time.perf_counter() - t0) / realisations_of(eval_set))
+    single_timing: dict = dict(timing) if single is not None else {}
     if single is None:
         single, _, single_phases = evaluate_policy(out, eval_set, refine_steps=1, device=device, noise_sigma=0.0,
-                                                   estimates=estimates)
+                                                   estimates=estimates, timing=single_timing)
     if int(scenario.subcarriers) > 1:  # wideband: band rates beside the wideband schemes on the same draws
         from ..evaluation.wideband import wideband_heldout, wideband_policy_summary
 
@@ -171,7 +221,7 @@ def evaluate_run(cfg: DictConfig, out: Path, label: str, eval_set, eval_seed: in
                           precoder=search_precoder(cfg), single_phases=single_phases,
                           polish_solver=str(cfg.budget.eval_polish_solver),
                           polish_iters=int(cfg.budget.eval_polish_iters), estimates=estimates,
-                          csi=cfg.get("csi"))
+                          csi=cfg.get("csi"), single_timing=single_timing)
 
 
 def search_precoder(cfg: DictConfig) -> str:

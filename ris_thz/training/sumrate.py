@@ -112,21 +112,70 @@ def build_sumrate(env, cfg, device: torch.device) -> SumRateLearner:
     return SumRateLearner(make_policy(env, cfg).to(device), OmegaConf.to_object(cfg.agent), total)
 
 
+USERS_SEED_OFFSET = 4049  # the K draws of users_range use their own stream (seed + this)
+
+
+class UsersRange:
+    """``users_range=[lo, hi]`` (issue 22): one env per K, built when K is first drawn (same scenario, the env's
+    seed + 1000 K), and K ~ U{lo, ..., hi} per update from a seeded generator. The policy (the equivariant GNN)
+    is shared; the run's own env (K = ``users``) serves the updates that draw that K."""
+
+    def __init__(self, cfg, env, device):
+        lo, hi = (int(k) for k in cfg.users_range)
+        self.lo, self.hi, self.cfg, self.device = lo, hi, cfg, device
+        self.envs = {int(cfg.scenario.users): env}
+        self.generator = torch.Generator().manual_seed(int(cfg.seed) + USERS_SEED_OFFSET)
+
+    def draw(self) -> tuple[int, object]:
+        K = int(torch.randint(self.lo, self.hi + 1, (1,), generator=self.generator))
+        if K not in self.envs:
+            self._build(K)
+        return K, self.envs[K]
+
+    def _build(self, K: int) -> None:
+        from ..envs import make_env
+
+        c = self.cfg.copy()
+        c.scenario.users = K
+        c.env.normalization = "none"  # the GNN reads the raw channels, not the whitened observation
+        c.seed = int(self.cfg.seed) + 1000 * K
+        self.envs[K] = make_env(c, device=self.device)
+
+    def state_dict(self) -> dict:
+        return {"generator": self.generator.get_state(), "envs": {str(k): env_state(e) for k, e in self.envs.items()}}
+
+    def load_state_dict(self, state: dict) -> None:
+        """Rebuild every env the run had drawn and restore its channel stream, and the K draws."""
+        self.generator.set_state(state["generator"])
+        for key, env_saved in state["envs"].items():
+            if int(key) not in self.envs:
+                self._build(int(key))
+            load_env_state(self.envs[int(key)], env_saved)
+
+
 def train_sumrate(ctx: TrainContext) -> dict:
     """``budget.episodes x budget.episode_steps`` updates, each on ``num_envs`` channels; the running best
-    feasible action per env is tracked (online: that is the result on the pool)."""
+    feasible action per env is tracked (online: that is the result on the pool). With ``users_range`` each
+    update draws its K (:class:`UsersRange`); the tracked best covers the updates at K = ``users``."""
     cfg, env, learner, state = ctx.cfg, ctx.env, ctx.learner, ctx.state
     B, T, total = int(env.batch_size[0]), int(cfg.budget.episode_steps), ctx.total_steps
     stats = {"train_steps": 0, "train_updates": 0, "seconds": 0.0}
     t_start = time.perf_counter()
     bar = progress_bar(ctx.progress, total, state.step, ctx.label)
-    if ctx.resume_state is not None and "env" in (ctx.resume_state.get("trainer") or {}):
-        load_env_state(env, ctx.resume_state["trainer"]["env"])  # the channel stream where it stopped
-    ctx.trainer_state = lambda: {"env": env_state(env)}
+    users = UsersRange(cfg, env, ctx.device) if cfg.get("users_range") else None
+    trainer = (ctx.resume_state or {}).get("trainer") or {}
+    if "env" in trainer:
+        load_env_state(env, trainer["env"])  # the channel stream where it stopped
+    if users is not None and "users_range" in trainer:
+        users.load_state_dict(trainer["users_range"])
+    ctx.trainer_state = lambda: {"env": env_state(env),
+                                 **({"users_range": users.state_dict()} if users is not None else {})}
+    K_run = int(cfg.scenario.users)
     try:
         learner.train(True)
         while state.step < total:
-            losses, rate, F, theta = learner.update(env)
+            K, step_env = users.draw() if users is not None else (K_run, env)
+            losses, rate, F, theta = learner.update(step_env)
             state.step += 1
             state.frames += B
             stats["train_steps"] += 1
@@ -134,7 +183,8 @@ def train_sumrate(ctx: TrainContext) -> dict:
             reward = float(rate.mean())
             state.add_reward(reward)
             state.last_losses = losses
-            state.best.keep(rate, F, theta)
+            if K == K_run:  # the tracked best actions have the run's K
+                state.best.keep(rate, F, theta)
             episode_end = state.step % T == 0
             if episode_end:
                 state.episode += 1
