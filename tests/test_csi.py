@@ -155,7 +155,7 @@ def test_config_short_key_reaches_csi_and_is_validated():
     assert cfg.csi.nmse == 0.01 and cfg.csi.model == "cascaded"
     assert effective_config(cfg).csi.nmse == 0.01  # resolved into the stored config
     assert compose_app("train", []).csi.nmse == 0.0  # default: perfect CSI
-    with pytest.raises(ValueError, match=r"^csi_nmse: must be a finite number >= 0 \(linear NMSE"):
+    with pytest.raises(ValueError, match=r"^csi_nmse: must be a finite number in \[0, 100\] \(linear NMSE"):
         effective_config(compose_app("train", ["csi_nmse=-1"]))
     with pytest.raises(ValueError, match=r"^csi.model: expected one of"):
         validate_evaluate_config(compose_app("evaluate", ["csi.model=white"]))
