@@ -40,7 +40,7 @@ figure:
   policy:                       # method=policy curves: trained at ref_bandwidth_ghz / ref_distance, S = wideband.subcarriers
     overrides: [agent=sumrate, network=gnn, env.normalization=none]
     scales:
-      smoke: [num_envs=4, budget.episodes=1, budget.episode_steps=2, network.hidden=16, network.refine_steps=0,
+      smoke: [num_envs=4, budget.episodes=1, budget.episode_steps=2, network.hidden=16, network.refine_steps=0, network.rate_steps=0,
               network.user_chains=0]
       quick: [num_envs=32, budget.episodes=1, budget.episode_steps=25]
       paper: [num_envs=64, budget.episodes=3, budget.episode_steps=100]
