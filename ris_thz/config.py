@@ -455,7 +455,7 @@ def _check_ris_hardware_knobs(c: _Checks) -> None:
         raise ValueError(f"ris_amplitude: expected one of {list(AMPLITUDES)}, got {amp!r}")
 
 
-# Physical ranges (issue 23): a value outside them is refused before anything runs, naming the key (it was blamed
+# Physical ranges: a value outside them is refused before anything runs, naming the key (it was blamed
 # on training -- "training diverged at step 1" -- or on a solver's numerical breakdown).
 # P_t: 1 MW (90 dBm) is generous -- a THz transmitter delivers mW to W, a macro-cell BS ~100 W -- and keeps
 # P_t |h|^2 / sigma^2 far inside float32 (tx_power_w=1e308 is inf in the float32 env and every reward NaN).

@@ -116,7 +116,7 @@ def policy_rows(checkpoint: str | None, channels, bandwidth_hz: float, distance_
     """Rows of the trained policy in ``checkpoint=`` (a training run dir or .pt file), held-out mode;
     ``estimates``: imperfect CSI (the policy's input; rates scored on ``channels``), ``csi`` its setting.
     ``solve_time_ms`` is the policy's inference per channel; the checkpoint load and env build (once per policy)
-    are appended to ``load_ms`` (issue 22: reported apart, not counted as the policy's cost)."""
+    are appended to ``load_ms`` (reported apart, not counted as the policy's cost)."""
     from .training import evaluate_policy
 
     algorithm = checkpoint_state(checkpoint)["config"]["agent"].get("algorithm", "ddpg")
@@ -124,7 +124,7 @@ def policy_rows(checkpoint: str | None, channels, bandwidth_hz: float, distance_
     rate, _, _ = evaluate_policy(checkpoint, channels, refine_steps=None, device=channels.device,
                                  estimates=estimates, timing=timing)
     # solve_time_ms is what the policy costs in use (its steps on the batch); loading the checkpoint and
-    # building its env happen once per policy and are reported apart (issue 22)
+    # building its env happen once per policy and are reported apart
     if load_ms is not None:
         load_ms.append(timing["load_ms"])
     return scheme_rows(f"{algorithm}_heldout", rate, bandwidth_hz=bandwidth_hz,

@@ -290,7 +290,7 @@ class GNNPolicy(nn.Module):
         S_obs = self.observed
         a = torch.softmax(score, -1)
         a_rows = a if S_obs == 1 else a.repeat_interleave(S_obs, 0)
-        tied = (lambda th: th) if S_obs == 1 else (lambda th: [tie_phases(t, S_obs) for t in th])  # noqa: E731
+        tied = self._rows
         # b-bit / practical RIS (issue 12): each step aligns to the phases the RIS realises, gradients pass the
         # quantiser straight through (ideal hardware: the unit-modulus projection, unchanged)
         theta = [feasible_phases(t.to(w.dtype), self.hardware, True) for t in thetas]
@@ -307,16 +307,19 @@ class GNNPolicy(nn.Module):
         return theta
 
 
+    def _rows(self, theta: list[Tensor]) -> list[Tensor]:
+        """Per-channel phases on the channel rows (wideband: repeated over the S_obs observed subcarriers)."""
+        return theta if self.observed == 1 else [tie_phases(t, self.observed) for t in theta]
+
     def _rate_ascent(self, H, g, w, thetas):
         """Unrolled sum-rate ascent (``rate_steps``, see :class:`GNNConfig`); wideband: the direction is summed
         over the observed subcarrier rows (the band-rate direction of one frequency-flat profile)."""
         S_obs = self.observed
-        tied = (lambda th: th) if S_obs == 1 else (lambda th: [tie_phases(t, S_obs) for t in th])  # noqa: E731
         theta = [feasible_phases(t.to(w.dtype), self.hardware, True) for t in thetas]
         mu = nn.functional.softplus(self.rate_mu)
         for s in range(self.rate_steps):
             for i in range(self.I):
-                d = sum_rate_direction(H, g, w, tied(theta), i)
+                d = sum_rate_direction(H, g, w, self._rows(theta), i)
                 if S_obs > 1:
                     d = d.reshape(-1, S_obs, d.shape[-1]).sum(1)
                 d = d / d.abs().square().mean(-1, keepdim=True).sqrt().clamp_min(torch.finfo(d.real.dtype).tiny)

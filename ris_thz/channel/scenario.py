@@ -230,7 +230,7 @@ DISTANCE_GROUPS = 8  # distances drawn per call of sample_over_distances (each g
 def sample_over_distances(cfg, batch_size: int, distance_range, *, generator: torch.Generator | None = None,
                           device=None, groups: int = DISTANCE_GROUPS) -> Channels:
     """``batch_size`` realisations of ``cfg`` whose BS -> user-cluster distance d is uniform in ``distance_range``
-    = [lo, hi] m (training over the whole cell, issue 22).
+    = [lo, hi] m (training over the whole cell).
 
     The batch is split into min(B, ``groups``) consecutive groups; each group draws its own d ~ U[lo, hi] from
     ``generator`` and is sampled at that distance exactly as :func:`sample_channels` would (chain placement:

@@ -61,7 +61,7 @@ EQUAL_TIME_ALIGN_ROUNDS = (0, 1, 2, 3, 5, 10)  # align rounds tried (10 = the sc
 
 def equal_time(channels: Channels, budget_ms: float, *, power: float, seed: int,
                estimates: Channels | None = None) -> dict[str, Any]:
-    """AO and ``align`` stopped at the policy's own wall time per channel (issue 22): "faster" and "better" as
+    """AO and ``align`` stopped at the policy's own wall time per channel: "faster" and "better" as
     separate numbers. AO runs from theta = 1 (one start, no screening, exactly k iterations) for k in
     :data:`EQUAL_TIME_AO_ITERS`, ``align`` with r rounds (its choice among the K chains by the RZF sum rate, the
     cheap closed form: with WMMSE it costs ~1 s per channel at K = 32) for r in

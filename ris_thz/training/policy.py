@@ -30,9 +30,8 @@ def policy_env(cfg, channels: Channels, *, steps: int, device, stats: dict | Non
     if "csi" in cfg:
         cfg.csi.nmse = 0.0  # the env draws no estimate of its own: ``estimates`` is the evaluation's
     if any_users(cfg) and channels.num_users != int(cfg.scenario.users):
-        # the GNN at another K (issue 22): it reads the raw channels, so the flat observation (whose whitening
-        # statistics have the training K's size) is served unwhitened
-        cfg.scenario.users, cfg.env.normalization, stats = channels.num_users, "none", None
+        at_users(cfg, channels.num_users)
+        stats = None
     return make_env(cfg, batch_size=realisations_of(channels), device=device, channels=channels.to(device), stats=stats,
                     estimates=None if estimates is None else estimates.to(device))
 
@@ -41,6 +40,12 @@ def policy_steps(cfg) -> int:
     """Policy steps per held-out channel: ``budget.eval_refine_steps``, except 1 for the critic-free learner
     (deterministic and blind to its previous action: every further step repeats the first)."""
     return 1 if str(cfg.agent.get("algorithm", "")) == "sumrate" else int(cfg.budget.eval_refine_steps)
+
+
+def at_users(cfg, users: int) -> None:
+    """``cfg`` (in place) for an env of the GNN policy at another K: the GNN reads the raw channels, so the flat
+    observation (whose whitening statistics have the training K's size) is served unwhitened."""
+    cfg.scenario.users, cfg.env.normalization = int(users), "none"
 
 
 def any_users(cfg) -> bool:
@@ -61,7 +66,7 @@ def load_policy(checkpoint_path_or_run_dir: str | Path, channels: Channels, *, s
     sc = cfg.scenario
     trained = (int(sc.antennas), int(sc.users), int(sc.num_hops), [int(sc.ris_elements)] * int(sc.num_hops))
     given = (channels.num_antennas, channels.num_users, channels.num_hops, list(channels.ris_elements))
-    if any_users(cfg):  # the equivariant GNN shares its weights across users: it runs at any K (issue 22)
+    if any_users(cfg):  # the equivariant GNN shares its weights across users: it runs at any K
         trained, given = trained[:1] + trained[2:], given[:1] + given[2:]
     if trained != given:
         raise ValueError(f"channels: the policy was trained for antennas M={trained[0]}, users K={trained[1]}, "

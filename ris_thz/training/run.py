@@ -192,7 +192,7 @@ def evaluate_run(cfg: DictConfig, out: Path, label: str, eval_set, eval_seed: in
     estimates = estimate_or_none(eval_set, cfg.get("csi"), eval_seed)  # imperfect CSI: what all schemes see
     t0 = time.perf_counter()
     single = None
-    timing: dict = {}  # the policy's inference per channel, its checkpoint load / env build apart (issue 22)
+    timing: dict = {}  # the policy's inference per channel, its checkpoint load / env build apart
     if cfg.mode == "online":
         rate, tries = state.best.sum_rate.cpu(), state.step
     else:

@@ -31,6 +31,7 @@ from ..envs import unwrap
 from ..system import subcarrier_mean
 from .ddpg import end_of_step, metrics_row, progress_bar  # one metrics schema and step epilogue for every agent
 from .registry import AgentSpec, register_agent
+from .policy import at_users
 from .resume import env_state, load_env_state
 from .state import TrainContext
 
@@ -116,7 +117,7 @@ USERS_SEED_OFFSET = 4049  # the K draws of users_range use their own stream (see
 
 
 class UsersRange:
-    """``users_range=[lo, hi]`` (issue 22): one env per K, built when K is first drawn (same scenario, the env's
+    """``users_range=[lo, hi]``: one env per K, built when K is first drawn (same scenario, the env's
     seed + 1000 K), and K ~ U{lo, ..., hi} per update from a seeded generator. The policy (the equivariant GNN)
     is shared; the run's own env (K = ``users``) serves the updates that draw that K."""
 
@@ -136,8 +137,7 @@ class UsersRange:
         from ..envs import make_env
 
         c = self.cfg.copy()
-        c.scenario.users = K
-        c.env.normalization = "none"  # the GNN reads the raw channels, not the whitened observation
+        at_users(c, K)
         c.seed = int(self.cfg.seed) + 1000 * K
         self.envs[K] = make_env(c, device=self.device)
 
