@@ -1,5 +1,7 @@
-"""Distance figures' DRL curves as held-out policies (``method: policy``): ONE training run per (panel, curve) at
-``figure.policy.distance``, its single action evaluated on the classical curves' seeded channels at EVERY distance.
+"""Distance figures' DRL curves as held-out policies (``method: policy``): ONE training run per (panel, curve) over
+the figure's distance axis (``figure.policy.distance_range``, default [min, max] of ``figure.distances``; its own
+summary at ``figure.policy.distance``), its single action evaluated on the classical curves' seeded channels at
+EVERY distance.
 
 One small figure run (module fixture) is shared: fig_rician at smoke scale with a two-panel grid given on the
 command line (3 policy curves, 2 AO curves of the same settings), the trainer and both evaluators wrapped so that
@@ -19,12 +21,12 @@ from ris_thz.channel.config import as_scenario_config
 from ris_thz.evaluation import heldout_channels, heldout_seed
 from ris_thz.experiments import runner
 from ris_thz.experiments.plotting import plot_figure
-from ris_thz.experiments.report import figure_section
+from ris_thz.experiments.report import figure_section, policy_line
 from ris_thz.experiments.runner import compose, compose_figure, load_figure, run_figure, tasks
 from ris_thz.experiments.suite import known_figures
 from ris_thz.training import evaluate_policy
 
-DIST = [2.0, 10.0, 20.0]  # fig_rician's smoke grid; 10 m is the training distance (figure.policy.distance)
+DIST = [2.0, 10.0, 20.0]  # fig_rician's smoke grid: the policies train over [2, 20] m, their summary at 10 m
 P1, P2 = "scenario=paper", "scenario=paper_aperture"
 POL1, POL2 = "DRL, I=1, K_H=K_g=K_w=1", "DRL, I=2, K_H=K_g=K_w=1"
 AO1 = "AO, I=1, K_H=K_g=K_w=1 (reference)"
@@ -58,7 +60,7 @@ def figure_run(tmp_path_factory):
     real_run, real_eval, real_schemes = training.run, training.evaluate_policy, runner.run_schemes
 
     def counting_run(cfg, out_dir, **kw):
-        calls.append((str(out_dir), float(cfg.distance), cfg.mode))
+        calls.append((str(out_dir), float(cfg.distance), cfg.mode, OmegaConf.to_container(cfg)["distance_range"]))
         return real_run(cfg, out_dir, **kw)
 
     def recording_eval(run_dir, channels, **kw):
@@ -90,19 +92,32 @@ def curve_config(cfg, panel_label, curve_label):
     raise KeyError((panel_label, curve_label))
 
 
-def test_policy_trained_exactly_once_per_panel_and_curve_in_heldout_mode_at_the_training_distance(figure_run):
+def test_policy_trained_exactly_once_per_panel_and_curve_in_heldout_mode_over_the_figure_distances(figure_run):
     calls = figure_run["calls"]
     fig_dir = figure_run["dir"]
     expected = {str(fig_dir / "policy" / runner.slug(p) / runner.slug(c))
                 for p, curves in GRID for c, m, _ in curves if m == "policy"}
     assert len(calls) == NUM_POLICIES and {c[0] for c in calls} == expected  # once each, none twice
-    assert all(d == 10.0 and mode == "heldout" for _, d, mode in calls)
+    assert all(d == 10.0 and mode == "heldout" and d_range == [2.0, 20.0] for _, d, mode, d_range in calls)
     checkpoints = sorted((fig_dir / "policy").rglob("checkpoint.pt"))
     assert len(checkpoints) == NUM_POLICIES
     # the learner and budget are figure.policy's (not the app's DDPG scale_overrides: no MLP widths on a GNN)
     run_cfg = OmegaConf.load(checkpoints[0].parent / "config.yaml")
     assert run_cfg.agent.algorithm == "sumrate" and run_cfg.network.kind == "gnn"
     assert run_cfg.budget.episode_steps == 2 and run_cfg.num_envs == 4 and run_cfg.scenario.distance_m == 10.0
+    assert list(run_cfg.distance_range) == [2.0, 20.0]  # the run itself trained over the axis
+
+
+def test_policy_distance_range_defaults_to_the_axis_and_a_point_range_trains_at_one_distance():
+    fig = compose_figure("fig_rician", "smoke", []).figure
+    assert runner.policy_distance_range(fig) == [min(fig.distances), max(fig.distances)]
+    fig.policy.distance_range = [5.0, 12.0]
+    assert runner.policy_distance_range(fig) == [5.0, 12.0]
+    fig.policy.distance_range = [10.0, 10.0]  # the former single-distance policy
+    assert runner.policy_distance_range(fig) is None
+    # a one-distance figure (fig_hardware's sweeps) trains at that distance
+    hw = compose_figure("fig_hardware", "smoke", []).figure
+    assert len(set(hw.distances)) == 1 and runner.policy_distance_range(hw) is None
 
 
 def test_policy_curve_has_a_value_at_every_distance_of_the_panel(figure_run):
@@ -146,16 +161,22 @@ def test_policy_values_at_the_training_distance_equal_evaluate_policy_on_those_c
                                                                                  rel=1e-9)
 
 
-def test_report_and_plot_state_the_training_distance_and_out_of_distribution(figure_run):
+def test_report_and_plot_state_the_training_range_and_what_is_out_of_distribution(figure_run):
     fig_dir = figure_run["dir"]
     meta, _ = load_figure(fig_dir)
     assert meta["policy"]["distance_m"] == 10.0 and meta["policy"]["in_grid"]
+    assert meta["policy"]["distance_range_m"] == [2.0, 20.0]
     assert meta["policy"]["agent"] == "sumrate" and meta["policy"]["network"]["kind"] == "gnn"
     text, claims = figure_section(fig_dir)
-    assert "**at d = 10 m only**" in text and "**At d = 2, 20 m the channels are out of distribution" in text
+    assert "**over d in [2, 20] m**" in text and "out of distribution for the policy" not in text
     assert "DDPG `agent=" not in text  # no online DDPG curve in this figure
-    assert any("held-out policy, 2 updates x 4 ch at 10 m" in c["verdict"] for c in claims)
+    assert any("held-out policy, 2 updates x 4 ch over 2-20 m" in c["verdict"] for c in claims)
     assert plot_figure(fig_dir).stat().st_size > 10_000
+    # the same report for a single-distance policy (figure.policy.distance_range=[10,10]) names the others
+    point = json.loads(json.dumps(meta))
+    point["policy"]["distance_range_m"] = None
+    line = policy_line(point)
+    assert "**at d = 10 m only**" in line and "**At d = 2, 20 m the channels are out of distribution" in line
 
 
 def test_distance_figures_use_policy_curves_trained_inside_their_grid_at_every_scale():

@@ -12,7 +12,7 @@ def test_distance_figure_parts_end_to_end_and_replot_from_csv_only(tmp_path):
     common = ["figure.distances=[2,20]", "figure.drl_distances=[2,20]", "figure.bootstrap=20",
               "scenario_plots=false"]
     # two (panel, curve) parts, as the multirun form would write them: RZF without RIS and DRL two hops (a held-out
-    # policy trained at 10 m, outside this grid: every point out of distribution for it)
+    # policy trained over this grid's [2, 20] m)
     for part in (0, 4):
         run_figure("fig_comparison", "smoke", out, common + [f"figure.part={part}"], progress=False)
     fig_dir = out / "fig_comparison"

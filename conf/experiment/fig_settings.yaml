@@ -5,8 +5,9 @@
 # Every DRL curve has an AO reference curve with the same overrides on the same seeded channels per distance
 # (dashed, same colour), so that the claims are judged on the physics as well as on the (short) DRL training.
 # DRL curves (method ${figure.drl_method} = policy): ONE held-out policy per (panel, curve), trained on fresh
-# channels at figure.policy.distance (10 m) and evaluated (single deterministic action) on the same seeded
-# channels as the AO curves at EVERY distance; the other distances are out of distribution for it.
+# channels spread over figure.policy.distance_range (null: [min, max] of figure.distances, so no plotted point
+# is out of its training range) and evaluated (single deterministic action) on the same seeded channels as the
+# AO curves at EVERY distance; figure.policy.distance_range=[10,10] trains at 10 m only (the former form).
 # figure.drl_method=drl brings back the former form: one online DDPG run per distance of figure.drl_distances.
 hop: 2
 antennas: 8
@@ -20,7 +21,8 @@ figure:
   drl_distances: [1, 10, 20]            # figure.drl_method=drl only: one online DDPG run per distance
   num_channels: 8
   policy:                               # the DRL curves (method policy)
-    distance: 10                        # training distance [m]; keep it in `distances` at every scale
+    distance: 10                        # the policy's own summary distance [m]; keep it in `distances` at every scale
+    distance_range: null                # [lo, hi] m of its training channels; null: the figure's distance axis
     # the learner: critic-free exact sum-rate policy on the GNN (README "Learned beamformers"); the env's
     # observation / whitening are unused by the GNN (it reads the raw channels), cascaded + none keep them cheap
     overrides: [agent=sumrate, network=gnn, env.observation=cascaded, env.normalization=none]

@@ -7,7 +7,8 @@ of ``ris_thz.train`` / ``ris_thz.evaluate``. A curve's ``method`` is
 
 * a classical scheme name from :mod:`ris_thz.beamforming` (solved by :func:`ris_thz.evaluation.run_schemes`);
 * ``policy`` (distance figures): ONE ``mode=heldout`` training run of :func:`ris_thz.training.run` per
-  (panel, curve) at ``figure.policy.distance``, whose single action is then evaluated at every distance;
+  (panel, curve) over ``figure.policy.distance_range`` (default: the figure's distance axis), whose single
+  action is then evaluated at every distance;
 * ``drl``: ``mode=online`` training runs with the figure's ``drl_overrides`` (distance figures: one per distance
   of ``drl_distances``; steps / cdf figures: one per seed).
 
@@ -57,7 +58,10 @@ class PanelSpec:
 class PolicySpec:
     """``method: policy`` curves: one held-out policy per (panel, curve), evaluated at every distance."""
 
-    distance: Optional[float] = None  # training distance [m]; None -> the config's `distance` (10 m)
+    distance: Optional[float] = None  # the policy's own summary distance [m]; None -> the config's `distance`
+    # [lo, hi] m its fresh training channels spread over (top-level `distance_range`); None -> the figure's
+    # [min, max] of `distances`; [d, d] trains at d only (the former single-distance policy)
+    distance_range: Optional[list[float]] = None
     overrides: list[str] = field(default_factory=list)  # the learner, e.g. [agent=sumrate, network=gnn]
     scales: dict[str, list[str]] = field(default_factory=dict)  # scale -> its budget, applied after `overrides`
 

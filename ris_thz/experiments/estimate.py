@@ -175,7 +175,8 @@ def figure_parts(name: str, scale: str, cli_overrides: list[str] = (), est: "Est
             if curve.method == runner.POLICY:
                 tcfg = runner.compose(list(pbase) + list(panel.overrides) + list(curve.overrides)
                                       + runner.policy_overrides(fig, scale))
-                work += policy_work(tcfg, pcfg, n, runner.policy_distance(fig, pcfg), len(dists), est)
+                work += policy_work(tcfg, pcfg, n, runner.policy_distance(fig, pcfg), len(dists), est,
+                                     d_range=runner.policy_distance_range(fig))
             elif curve.method == "drl":
                 dcfg = runner.compose(overrides + list(fig.drl_overrides))
                 for d in dists:
@@ -213,23 +214,23 @@ def solve_work(scheme: str, pcfg: DictConfig, fig, distances: list[float], est: 
 
 
 def policy_work(tcfg: DictConfig, pcfg: DictConfig, n: int, d_train: float, eval_calls: int,
-                est: "Estimator") -> list[Work]:
-    """A ``method: policy`` curve: one held-out training run of ``tcfg`` at ``d_train`` (its own evaluation on
-    ``n`` channels), then its single action on ``n`` channels ``eval_calls`` times (every distance:
-    :func:`ris_thz.experiments.runner.run_distance`; every point: the wideband figure)."""
+                est: "Estimator", d_range: list[float] | None = None) -> list[Work]:
+    """A ``method: policy`` curve: one held-out training run of ``tcfg`` at ``d_train`` or over ``d_range`` (its
+    own evaluation on ``n`` channels at ``d_train``), then its single action on ``n`` channels ``eval_calls``
+    times (every distance: :func:`ris_thz.experiments.runner.run_distance`; every point: the wideband figure)."""
     from ..config import effective_config
 
     tc = effective_config(runner.train_config(tcfg, {
-        "mode": "heldout", "seed": int(pcfg.seed), "distance": d_train, "budget.eval_channels": n,
-        "budget.eval_refine_steps": 1, "eval_schemes": []}))
+        "mode": "heldout", "seed": int(pcfg.seed), "distance": d_train, "distance_range": d_range,
+        "budget.eval_channels": n, "budget.eval_refine_steps": 1, "eval_schemes": []}))
     updates = int(tc.budget.episodes) * int(tc.budget.episode_steps)
     B = int(tc.num_envs)
     setting = _setting(tc)
     net = OmegaConf.to_container(tc.network, resolve=True)
     what = f"{tc.agent.name} {net.get('name', net.get('kind'))} B={B} {_text(setting)}"
     key = _key("policy", setting, OmegaConf.to_container(tc.agent, resolve=True), net,
-               OmegaConf.to_container(tc.env, resolve=True), B, n, float(tc.tx_power_w))
-    cost = lambda: est.measure_policy(tcfg, pcfg, d_train, n, key)  # one measurement for the three rows
+               OmegaConf.to_container(tc.env, resolve=True), B, n, float(tc.tx_power_w), d_range)
+    cost = lambda: est.measure_policy(tcfg, pcfg, d_train, n, key, d_range)  # one measurement for the three rows
     rows = [Work("policy_train", what, key + "#train", calls=1, units=updates, unit="update", batch=B,
                  measure=lambda: cost()["train"], extra={"channels_drawn": updates * B}),
             Work("policy_eval", f"single action, {_text(setting)}", key + "#eval", calls=1 + eval_calls,
@@ -448,10 +449,11 @@ class Estimator:
         return time.perf_counter() - t0, runner.read_csv(out / "metrics.csv")
 
     # -- held-out policies
-    def measure_policy(self, tcfg: DictConfig, pcfg: DictConfig, d_train: float, n: int, key: str) -> dict:
-        return self._once(key + "#policy", lambda: self._measure_policy(tcfg, pcfg, d_train, n))
+    def measure_policy(self, tcfg: DictConfig, pcfg: DictConfig, d_train: float, n: int, key: str,
+                       d_range: list[float] | None = None) -> dict:
+        return self._once(key + "#policy", lambda: self._measure_policy(tcfg, pcfg, d_train, n, d_range))
 
-    def _measure_policy(self, tcfg, pcfg, d_train, n) -> dict:
+    def _measure_policy(self, tcfg, pcfg, d_train, n, d_range=None) -> dict:
         from ..channel import tx_power_w
         from ..channel.config import as_scenario_config
         from ..config import resolve_device
@@ -468,7 +470,7 @@ class Estimator:
             cfg.budget.checkpoint_interval = 10**9
         out = self.tmpdir() / f"policy{len(self.cache)}"
         wall, rows = self._warm_timed("policy", out, lambda d: runner.train_policy(
-            cfg, d, distance=d_train, seed=int(pcfg.seed), num_channels=n_s))
+            cfg, d, distance=d_train, seed=int(pcfg.seed), num_channels=n_s, distance_range=d_range))
         per_update = _median_step([r["elapsed_s"] for r in rows])
         loop = rows[-1]["elapsed_s"]
         sc = dataclasses.replace(as_scenario_config(cfg.scenario), distance_m=float(d_train))

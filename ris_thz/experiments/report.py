@@ -130,10 +130,16 @@ def uses_policy(meta: dict) -> bool:
     return bool(meta.get("policy")) and any(c.get("method") == "policy" for c in curves)
 
 
+def policy_where(policy: dict) -> str:
+    """``over 1-20 m`` (trained over a distance range) or ``at 10 m`` (one training distance)."""
+    d_range = policy.get("distance_range_m")
+    return f"over {d_range[0]:g}-{d_range[1]:g} m" if d_range else f"at {policy['distance_m']:g} m"
+
+
 def policy_budget(policy: dict) -> str:
-    """``held-out policy, 25 updates x 32 ch at 10 m``: how the figure's policies were trained."""
+    """``held-out policy, 25 updates x 32 ch over 1-20 m``: how the figure's policies were trained."""
     updates = int(policy["episodes"]) * int(policy["episode_steps"])
-    return f"held-out policy, {updates} updates x {policy['num_envs']} ch at {policy['distance_m']:g} m"
+    return f"held-out policy, {updates} updates x {policy['num_envs']} ch {policy_where(policy)}"
 
 
 def drl_budget(meta: dict) -> str:
@@ -147,21 +153,29 @@ def drl_budget(meta: dict) -> str:
 
 
 def policy_line(meta: dict) -> str:
-    """The report's description of the ``method: policy`` curves: learner, budget, training distance, and that
-    every other distance is out of distribution for the policy."""
+    """The report's description of the ``method: policy`` curves: learner, budget, training distance(s), and
+    which plotted distances are out of distribution for the policy (outside its training range)."""
     pol, spec = meta["policy"], meta["figure"]
     net = pol["network"]
     arch = (f"network `{net.get('name', net.get('kind'))}` (kind {net.get('kind')}"
             + (f", width {net['hidden']}" if "hidden" in net else "") + ")")
-    others = [d for d in spec["distances"] if float(d) != float(pol["distance_m"])]
-    grid = ("" if pol["in_grid"] else
-            f" (the training distance is not one of the plotted distances, so every plotted point is out of "
-            f"distribution)")
+    d_range = pol.get("distance_range_m")
+    if d_range:
+        others = [d for d in spec["distances"] if not d_range[0] <= float(d) <= d_range[1]]
+        where = (f"**over d in [{d_range[0]:g}, {d_range[1]:g}] m** (every update's channels spread over the range, "
+                 f"`distance_range`)")
+        grid = ""
+    else:
+        others = [d for d in spec["distances"] if float(d) != float(pol["distance_m"])]
+        where = f"**at d = {pol['distance_m']:g} m only**"
+        grid = ("" if pol["in_grid"] else
+                f" (the training distance is not one of the plotted distances, so every plotted point is out of "
+                f"distribution)")
     return (f"- DRL curves: ONE held-out policy per (panel, curve), `agent={pol['agent']}` ({pol['algorithm']}), "
             f"{arch}, action mode `{pol['action_mode']}` (precoder `{pol['phases_precoder']}`), trained "
             f"(`ris_thz.training.run`, mode `heldout`: fresh channels at every update, seed {pol['seed']}) for "
-            f"{pol['episodes']} x {pol['episode_steps']} updates on {pol['num_envs']} channels each **at d = "
-            f"{pol['distance_m']:g} m only**{grid}; the curve is that checkpoint's single deterministic action "
+            f"{pol['episodes']} x {pol['episode_steps']} updates on {pol['num_envs']} channels each "
+            f"{where}{grid}; the curve is that checkpoint's single deterministic action "
             f"(`evaluate_policy`, 1 step, no noise) on the same seeded channels as the classical curves at every "
             f"distance, {spec['num_channels']} channels per distance."
             + (f" **At d = {', '.join(f'{d:g}' for d in others)} m the channels are out of distribution for the "
@@ -664,9 +678,10 @@ and this file without re-running anything with `python -m ris_thz.figures replot
 - The paper's K=32 > M=8 makes zero forcing infeasible; the K=32 panels substitute RZF (named in the legend),
   and K=4 panels are the feasible variant with the paper's ZF.
 - The distance figures' DRL curves are one held-out policy per curve (the learner of `figure.policy`), trained
-  at a single distance (10 m) on fresh channels and then run, one deterministic action per channel, on the same
-  channels as the classical curves at every distance: only the training distance is in distribution, every other
-  point shows how the policy carries over to a different path loss. At quick scale each policy gets a few dozen
+  on fresh channels spread over the figure's distance axis (`figure.policy.distance_range`, default [min, max]
+  of the plotted distances) and then run, one deterministic action per channel, on the same channels as the
+  classical curves at every distance: one policy serves the whole axis, no plotted point is out of its training
+  range. At quick scale each policy gets a few dozen
   updates on 2 shared CPU cores. The reward figures (fig_power, fig_lr, fig_cdf) are online DDPG runs of a few
   hundred env steps, against the paper's 5000 x 20000: read them as "what a short online DDPG run finds", not as
   the paper's converged agent.

@@ -8,11 +8,12 @@ Three figure kinds, three CSVs (the plotting and report code read only these fil
   ``figure.num_channels`` draws of the curve's scenario at that distance.
   Classical curves (a scheme name): :func:`ris_thz.evaluation.run_schemes` on them.
   ``method: policy`` curves: ONE ``mode=heldout`` run of :func:`ris_thz.training.run` per (panel, curve), trained
-  on fresh channels at ``figure.policy.distance`` (null: the config's ``distance``) with the learner and budget of
+  on fresh channels spread over ``figure.policy.distance_range`` (null: the figure's [min, max] distance, so no
+  plotted point is out of distribution; the run's ``distance_range``) with the learner and budget of
   ``figure.policy.overrides`` + ``figure.policy.scales[scale]``, into ``policy/<panel>/<curve>/``; then that
   checkpoint's single deterministic action (:func:`ris_thz.training.evaluate_policy`, ``refine_steps=1``,
-  ``noise_sigma=0``) on the channels of *every* distance of ``figure.distances`` (other distances than the
-  training one are out of distribution for the policy; the sizes M, K, I, N_i are the training run's).
+  ``noise_sigma=0``) on the channels of *every* distance of ``figure.distances`` (the sizes M, K, I, N_i are the
+  training run's; a distance outside the training range is out of distribution for the policy).
   ``method: drl`` curves (the former form, still selectable): one ``mode=online`` run per distance of
   ``figure.drl_distances``; it learns on exactly the same seeded channel set (``budget.eval_channels =
   figure.num_channels``) and its per-channel result is the best feasible action found within the budget
@@ -192,24 +193,37 @@ def policy_overrides(fig, scale: str) -> list[str]:
 
 
 def policy_distance(fig, cfg: DictConfig) -> float:
-    """The policy's training distance: ``figure.policy.distance``, or the config's ``distance`` (10 m) when null."""
+    """The distance of the policy's own summary (and of its training when it has no range):
+    ``figure.policy.distance``, or the config's ``distance`` (10 m) when null."""
     return float(cfg.distance if fig.policy.distance is None else fig.policy.distance)
+
+
+def policy_distance_range(fig) -> list[float] | None:
+    """[lo, hi] m the policy's training channels spread over: ``figure.policy.distance_range``, else the figure's
+    [min, max] of ``distances``; None when that is one point (the policy trains at :func:`policy_distance`)."""
+    spec = fig.policy.get("distance_range")
+    axis = [float(d) for d in (fig.get("distances") or [])]
+    lo, hi = (float(spec[0]), float(spec[1])) if spec else ((min(axis), max(axis)) if axis else (0.0, 0.0))
+    return [lo, hi] if hi > lo else None
 
 
 def policy_run_dir(out: Path, panel, curve) -> Path:
     return Path(out) / POLICY / slug(panel.label) / slug(curve.label)
 
 
-def train_policy(cfg: DictConfig, out_dir: Path, *, distance: float, seed: int, num_channels: int) -> dict:
-    """One ``mode=heldout`` training run at ``distance`` (fresh channels every update) into ``out_dir``.
+def train_policy(cfg: DictConfig, out_dir: Path, *, distance: float, seed: int, num_channels: int,
+                 distance_range: list[float] | None = None) -> dict:
+    """One ``mode=heldout`` training run (fresh channels every update) into ``out_dir``: at ``distance``, or
+    with ``distance_range`` = [lo, hi] on channels spread over it.
 
     Its own held-out evaluation (``summary.json``) is the single action on ``num_channels`` draws of seed
-    ``seed + budget.eval_seed_offset`` at the training distance, i.e. the figure's channels at that distance.
+    ``seed + budget.eval_seed_offset`` at ``distance``, i.e. the figure's channels at that distance.
     Returns the run's summary dict.
     """
     from ..training import run as train_run
 
     extra: dict[str, Any] = {"mode": "heldout", "seed": int(seed), "distance": float(distance),
+                             "distance_range": None if distance_range is None else [float(x) for x in distance_range],
                              "budget.eval_channels": int(num_channels), "budget.eval_refine_steps": 1,
                              "eval_schemes": []}
     return train_run(train_config(cfg, extra), out_dir, progress=False)
@@ -253,11 +267,13 @@ def run_distance(base: list[str], cfg: DictConfig, out: Path, bar, pbase: list[s
         distances = drl_d if curve.method == "drl" else [float(d) for d in fig.distances]
         if curve.method == POLICY:  # trained once, then evaluated at every distance below
             run_dir = policy_run_dir(out, panel, curve)
-            d_train = policy_distance(fig, pcfg)
-            bar.set_postfix_str(f"{panel.label[:30]} | {curve.label[:28]} | training at d={d_train:g} m")
+            d_train, d_range = policy_distance(fig, pcfg), policy_distance_range(fig)
+            where = f"over d={d_range[0]:g}-{d_range[1]:g} m" if d_range else f"at d={d_train:g} m"
+            bar.set_postfix_str(f"{panel.label[:30]} | {curve.label[:28]} | training {where}")
             train_policy(compose(list(pbase if pbase is not None else base) + list(panel.overrides)
                                  + list(curve.overrides) + policy_overrides(fig, cfg.scale)),
-                         run_dir, distance=d_train, seed=int(pcfg.seed), num_channels=int(fig.num_channels))
+                         run_dir, distance=d_train, seed=int(pcfg.seed), num_channels=int(fig.num_channels),
+                         distance_range=d_range)
             bar.update(1)
         for d in distances:
             bar.set_postfix_str(f"{panel.label[:30]} | {curve.label[:28]} | d={d:g} m")
@@ -341,10 +357,10 @@ def policy_meta(cfg: DictConfig, pbase: list[str]) -> dict | None:
         return None
     panel, curve = first
     pcfg = compose(list(pbase) + list(panel.overrides) + list(curve.overrides) + policy_overrides(fig, cfg.scale))
-    d_train = policy_distance(fig, pcfg)
-    tc = effective_config(train_config(pcfg, {"mode": "heldout", "distance": d_train}))
+    d_train, d_range = policy_distance(fig, pcfg), policy_distance_range(fig)
+    tc = effective_config(train_config(pcfg, {"mode": "heldout", "distance": d_train, "distance_range": d_range}))
     net = OmegaConf.to_container(tc.network, resolve=True)
-    return {"distance_m": d_train, "in_grid": d_train in [float(d) for d in fig.distances],
+    return {"distance_m": d_train, "distance_range_m": d_range, "in_grid": d_train in [float(d) for d in fig.distances],
             "mode": "heldout", "agent": str(tc.agent.name), "algorithm": str(tc.agent.algorithm),
             "network": net, "action_mode": str(tc.env.action_mode), "phases_precoder": str(tc.env.phases_precoder),
             "episodes": int(tc.budget.episodes), "episode_steps": int(tc.budget.episode_steps),
