@@ -542,6 +542,10 @@ def _check_scenario(c: _Checks) -> None:
         lo, hi = NOISE_FIGURE_RANGE_DB
         c.number("scenario.noise_figure_db", lo=lo, hi=hi, note="dB; real receivers have 5-20 dB")
         _check_distance_minimum(c, "scenario.distance_m")
+        if c.value("scenario.user_layout") == "cell":  # every user on its own at x >= cell_min_m
+            _check_physical(c, "scenario.cell_min_m", lo=MIN_DISTANCE_M,
+                            requirement=f"a finite number >= {MIN_DISTANCE_M:g} (m; the per-element near-field model "
+                                        "needs links of many wavelengths)")
         nf = c.value("scenario.noise_figure_db")
         if isinstance(nf, (int, float)) and nf < 0:
             c.warn("scenario.noise_figure_db", f"{nf:g} dB < 0 dB is a receiver better than noiseless "

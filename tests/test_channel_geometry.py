@@ -1,5 +1,6 @@
 """Array geometry, placements, user drops and the spherical/planar link geometry."""
 
+import dataclasses
 import math
 
 import pytest
@@ -85,6 +86,49 @@ def test_user_drop():
     assert torch.equal(shared[0], shared[4])
     again = draw_user_positions(cfg, layout, 200, make_generator(1))
     assert torch.equal(pos, again)
+
+
+def test_cell_layout_places_every_user_on_its_own_uniformly_over_the_cell():
+    cfg = ScenarioConfig(users=8, user_spread_m=1.5, distance_m=7.0, user_layout="cell", cell_min_m=2.0,
+                         cell_max_m=20.0)
+    layout = scenario_layout(cfg)
+    pos = draw_user_positions(cfg, layout, 2000, make_generator(3))
+    x, y = pos[..., 0].flatten(), pos[..., 1].flatten()
+    assert float(x.min()) >= 2.0 and float(x.max()) <= 20.0 and float(y.abs().max()) <= 1.5
+    assert torch.all(pos[..., 2] == 0)
+    # uniform in x and in y: the empirical CDF within a Kolmogorov-Smirnov band of the uniform one
+    for v, lo, hi in ((x, 2.0, 20.0), (y, -1.5, 1.5)):
+        emp = torch.sort(v).values
+        ref = (emp - lo) / (hi - lo)
+        ks = float((torch.arange(1, emp.numel() + 1, dtype=torch.float64) / emp.numel() - ref).abs().max())
+        assert ks < 1.63 / math.sqrt(emp.numel())  # 1 % level
+    # independent users: the spread of distances inside one realisation is the cell's, not a cluster's
+    within = pos[..., 0].std(dim=-1).mean()
+    assert float(within) == pytest.approx(18.0 / math.sqrt(12), rel=0.1)
+    # the same two draws per user as the cluster layout, so a seed gives the same stream either way
+    cluster = draw_user_positions(dataclasses.replace(cfg, user_layout="cluster"), layout, 2000, make_generator(3))
+    u0 = (pos[..., 0] - 2.0) / 18.0
+    r = (cluster - layout.user_centre).norm(dim=-1)
+    torch.testing.assert_close(r, 1.5 * u0.sqrt())
+    # and the channels follow: a cell user at 18 m has a weaker direct link than one at 3 m
+    from ris_thz.channel import sample_channels
+    ch = sample_channels(dataclasses.replace(cfg, num_hops=0, rician_k_w=float("inf"), users=2), 64,
+                         generator=make_generator(5))
+    d = draw_user_positions(dataclasses.replace(cfg, users=2), layout, 64, make_generator(5))[..., 0]
+    gain = ch.w.abs().pow(2).sum(-1)
+    near, far = d < 5, d > 15
+    assert near.any() and far.any() and float(gain[near].min()) > float(gain[far].max())
+
+
+@pytest.mark.parametrize("override, message", [
+    (dict(user_layout="ring"), "user_layout: unknown value 'ring'"),
+    (dict(user_layout="cell", cell_min_m=0.0), "cell_min_m: must be a finite number > 0"),
+    (dict(user_layout="cell", cell_min_m=5.0, cell_max_m=4.0), "cell_max_m: must be a finite number >= cell_min_m"),
+])
+def test_cell_layout_keys_are_checked(override, message):
+    from ris_thz.channel import validate_scenario
+    with pytest.raises(ValueError, match=message):
+        validate_scenario(ScenarioConfig(**override))
 
 
 def test_spherical_distances_exact_and_planar_far_field():

@@ -54,7 +54,13 @@ class ScenarioConfig:
     ris_offset_m: float = 2.0  # chain (and the middle RISs of ends, I > 2): lateral offset from the BS-user line (alternating sides), m
     ends_offset_m: float = 1.0  # ends only: RIS 1 this far behind the BS, RIS I this far behind the user centre, m (> 0)
     ris_facing: str = "bisector"  # bisector (normal halves prev/next directions) | previous (faces prev node)
-    user_spread_m: float = 1.0  # users uniform in a disk of this radius around the user centre, m
+    user_spread_m: float = 1.0  # cluster: users uniform in a disk of this radius around the user centre; cell: lateral half-width, m
+    # cluster: the K users in one disk around the user centre (d, 0, 0); cell: every user on its own, BS distance
+    # uniform in [cell_min_m, cell_max_m] along the BS -> user-centre axis, lateral offset uniform in
+    # +-user_spread_m (one policy for users at different distances; the RISs stay where distance_m puts them)
+    user_layout: str = "cluster"
+    cell_min_m: float = 2.0  # cell only: nearest user distance from the BS, m
+    cell_max_m: float = 20.0  # cell only: farthest user distance from the BS, m
     user_positions: str = "per_sample"  # per_sample (new drop per realisation) | per_batch (one drop per call)
     direct_blockage_db: float = 0.0  # extra attenuation of every direct BS-user link, dB (>= 0)
     extra_loss_db: float = 0.0  # receiver-side loss on every path into a user (g_k and w_k), dB (>= 0); = a higher noise figure

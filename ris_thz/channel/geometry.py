@@ -21,6 +21,7 @@ PLACEMENTS = ("chain", "random_disk", "ends")
 RIS_FACINGS = ("bisector", "previous")
 WAVEFRONTS = ("spherical", "planar")
 USER_POSITIONS = ("per_sample", "per_batch")
+USER_LAYOUTS = ("cluster", "cell")  # one disk of users around the user centre | every user on its own
 _Z = (0.0, 0.0, 1.0)
 
 
@@ -185,10 +186,15 @@ def ends_centres(num_hops: int, distance_m: float, ends_offset_m: float, ris_off
 def draw_user_positions(
     cfg, layout: Layout, batch_size: int, generator: torch.Generator | None = None, device=None
 ) -> Tensor:
-    """User positions uniform in a horizontal disk of radius ``user_spread_m`` around the user centre.
+    """User positions in the horizontal plane z = 0.
 
-    ``user_positions="per_sample"`` draws new positions for every realisation, ``"per_batch"`` one drop shared
-    by the whole batch.
+    * ``user_layout="cluster"``: uniform in a disk of radius ``user_spread_m`` around the user centre.
+    * ``user_layout="cell"``: every user independently at x ~ U[``cell_min_m``, ``cell_max_m``] (its distance
+      along the BS -> user-centre axis) and y ~ U[-``user_spread_m``, ``user_spread_m``]; the users of one
+      realisation then sit at different distances (path losses) instead of sharing one.
+
+    Both use the same two uniform draws per user, so the streams stay aligned. ``user_positions="per_sample"``
+    draws new positions for every realisation, ``"per_batch"`` one drop shared by the whole batch.
 
     Returns:
         [B, K, 3] float64 on ``device`` (drawn on the generator's device).
@@ -196,6 +202,11 @@ def draw_user_positions(
     draws = batch_size if cfg.user_positions == "per_sample" else 1
     rand_device = draw_device(generator, device)
     u = torch.rand(draws, cfg.users, 2, generator=generator, device=rand_device, dtype=torch.float64)
+    if getattr(cfg, "user_layout", "cluster") == "cell":
+        x = cfg.cell_min_m + (cfg.cell_max_m - cfg.cell_min_m) * u[..., 0]
+        y = cfg.user_spread_m * (2 * u[..., 1] - 1)
+        positions = torch.stack([x, y, torch.zeros_like(x)], dim=-1)
+        return positions.expand(batch_size, -1, -1).to(device)
     radius = cfg.user_spread_m * u[..., 0].sqrt()
     angle = 2 * math.pi * u[..., 1]
     offset = torch.stack([radius * angle.cos(), radius * angle.sin(), torch.zeros_like(radius)], dim=-1)

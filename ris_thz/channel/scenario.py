@@ -26,6 +26,7 @@ from .fading import carrier_phase, link_amplitude, rician_fading
 from .geometry import (
     PLACEMENTS,
     RIS_FACINGS,
+    USER_LAYOUTS,
     USER_POSITIONS,
     WAVEFRONTS,
     draw_user_positions,
@@ -110,6 +111,10 @@ def validate_scenario(cfg) -> None:
     _choice("placement", cfg.placement, PLACEMENTS)
     _choice("ris_facing", cfg.ris_facing, RIS_FACINGS)
     _choice("user_positions", cfg.user_positions, USER_POSITIONS)
+    _choice("user_layout", cfg.user_layout, USER_LAYOUTS)
+    _check("cell_min_m", math.isfinite(cfg.cell_min_m) and cfg.cell_min_m > 0, "a finite number > 0 (m)", cfg.cell_min_m)
+    _check("cell_max_m", math.isfinite(cfg.cell_max_m) and cfg.cell_max_m >= cfg.cell_min_m,
+           f"a finite number >= cell_min_m = {cfg.cell_min_m:g} (m)", cfg.cell_max_m)
     _choice("small_scale", cfg.small_scale, SMALL_SCALE_MODELS)
     _choice("wavefront", cfg.wavefront, WAVEFRONTS)
     _choice("absorption.model", cfg.absorption.model, ABSORPTION_MODELS)
