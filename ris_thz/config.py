@@ -641,6 +641,14 @@ def _check_users_range(c: _Checks) -> None:
 
 def _check_agent(c: _Checks) -> None:
     algorithm = c.value("agent.algorithm")
+    prec = c.value("agent.eval_precoder")
+    if prec not in (_ABSENT, None):
+        from .beamforming.wmmse import unrolled_iterations
+        from .envs.config import PHASES_PRECODERS
+
+        if prec not in PHASES_PRECODERS and unrolled_iterations(str(prec)) is None:
+            c.fail("agent.eval_precoder", f"null or one of {list(PHASES_PRECODERS)} or wmmse<T> (T unrolled WMMSE "
+                   "steps, e.g. wmmse10)", prec)
     for name in ("actor_lr", "critic_lr", "lr"):  # ddpg / td3: actor_lr, critic_lr; sumrate: lr
         value = c.number(f"agent.{name}", lo=0, lo_open=True)
         if value is not None and value > 1 and c.key(f"agent.{name}") != "lr":  # `lr` warned above
@@ -679,6 +687,11 @@ def _check_network(c: _Checks) -> None:
         c.number("network.refine_steps", lo=0, integer=True)
         c.number("network.user_chains", lo=0, integer=True)
         c.number("network.rate_steps", lo=0, integer=True)
+        c.number("network.select_chains", lo=1, integer=True)
+        chains = c.value("network.user_chains")
+        if c.value("network.select_best") is True and isinstance(chains, int) and chains == 0:
+            c.fail("network.select_best", "false with network.user_chains=0 (it compares the network's phases "
+                   "with the users' chains)", True)
         return
     c.integers("network.actor_hidden", lo=1)
     c.integers("network.critic_hidden", lo=1, min_len=2)

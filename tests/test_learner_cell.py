@@ -208,3 +208,84 @@ def test_training_summary_reports_equal_time_and_the_inference_cost(tmp_path):
     assert summary["eval_refine_steps"] == 1
     torch.testing.assert_close(torch.tensor(summary["schemes"]["sumrate_heldout"]["mean_sum_rate"]),
                                torch.tensor(single["mean_sum_rate"]))
+
+
+def test_candidate_sum_rates_equal_the_rate_of_each_candidate_alone():
+    """candidate_channels / candidate_sum_rates (H broadcast over the candidates) against cascaded_channel and
+    the wmmse3 sum rate of every candidate one at a time: a brute-force twin, two hops."""
+    from ris_thz.beamforming.alignment import candidate_channels, candidate_sum_rates
+
+    H, g, w, _ = _random_problem(B=2, K=3, M=4, Ns=(5, 6))
+    gen = torch.Generator().manual_seed(7)
+    C = 4
+    cands = [torch.exp(1j * 2 * math.pi * torch.rand(2, C, n, dtype=torch.float64, generator=gen)) for n in (5, 6)]
+    h = candidate_channels(H, g, w, cands)
+    rates = candidate_sum_rates(H, g, w, cands)
+    for c in range(C):
+        hc = cascaded_channel(H, g, w, [t[:, c] for t in cands])
+        torch.testing.assert_close(h[:, c], hc, rtol=1e-12, atol=1e-12)
+        torch.testing.assert_close(rates[:, c], sum_rate(hc, unrolled_wmmse(hc, 3), 1.0), rtol=1e-9, atol=1e-12)
+
+
+@pytest.mark.parametrize("select_chains", [8, 2])
+def test_select_best_keeps_the_best_of_network_and_user_chains_at_inference_only(select_chains):
+    """With select_best (eval mode) the single action's rate is >= the network's own and >= every user chain's
+    (scored the way the env scores it, wmmse3), per channel; in train mode the output is the network's."""
+    from ris_thz.agents.exact import feasible_sum_rate
+    from ris_thz.beamforming.alignment import user_alignment
+    from ris_thz.agents.gnn import read_channels
+
+    cfg = env_cfg(hops=2, users=4, antennas=4, n=8, num_envs=16, seed=5, kind="iid", normalization="none",
+                  keep_state=True, action_mode="phases", phases_precoder="wmmse3")
+    env = make_env(cfg)
+    td = env.reset()
+    actions = {}
+    for sel in (False, True):
+        torch.manual_seed(2)
+        actor = make_gnn_actor(env, dict(hidden=16, refine_steps=1, user_chains=2, select_best=sel,
+                                         select_chains=select_chains))
+        with torch.no_grad():
+            actor.train()
+            actions[sel, "train"] = actor(td.clone()).get("action")
+            actor.eval()
+            actions[sel, "eval"] = actor(td.clone()).get("action")
+    torch.testing.assert_close(actions[True, "train"], actions[False, "train"], rtol=0, atol=0)
+    net = feasible_sum_rate(env.base_env, actions[False, "eval"])
+    best = feasible_sum_rate(env.base_env, actions[True, "eval"])
+    assert bool((best >= net * (1 - 1e-5)).all()) and bool((best > net * (1 + 1e-3)).any())  # float32 ties
+    # every user chain (2 rounds, the same chains the network computed) as an action of its own
+    H, g, w, noise = read_channels(td, 2)
+    chains, gains = user_alignment(H, g, w, 2)
+    strongest = gains.argsort(-1, descending=True)[:, :min(select_chains, 4)]  # [B, m]: the chains that compete
+    base = env.base_env
+    from ris_thz.envs.layout import complex_to_features
+
+    for j in range(strongest.shape[1]):
+        pick = strongest[:, j]
+        rows = torch.arange(pick.shape[0])
+        act = torch.cat([complex_to_features(c[rows, pick], 1, base.cfg.layout) for c in chains], -1)
+        assert bool((best >= feasible_sum_rate(base, act) * (1 - 1e-5)).all())
+    with pytest.raises(ValueError, match="select_best: needs user_chains"):
+        make_gnn_actor(env, dict(hidden=8, select_best=True))
+
+
+@pytest.mark.parametrize("eval_precoder, expected", [("wmmse10", "wmmse10"), ("null", "wmmse3")])
+def test_the_policy_is_served_with_its_evaluation_precoder(tmp_path, eval_precoder, expected):
+    """agent.eval_precoder: the held-out F of the policy's phases is that precoder's (null: the training one,
+    wmmse3), recomputed here from the returned phases; the phases themselves do not depend on it."""
+    from ris_thz.channel import tx_power_w
+    from ris_thz.channel.config import as_scenario_config
+    from ris_thz.envs.solvers import precoder_for_phases
+    from ris_thz.evaluation import heldout_channels
+    from ris_thz.train import run
+    from ris_thz.training import evaluate_policy
+
+    cfg = _train_cfg(tmp_path, f"agent.eval_precoder={eval_precoder}", "eval_schemes=[]")
+    run(cfg, tmp_path, progress=False)
+    sc = as_scenario_config(cfg.scenario)
+    ch = heldout_channels(sc, 6, 77, torch.device("cpu"))
+    rate, F, phases = evaluate_policy(tmp_path, ch, refine_steps=1, noise_sigma=0.0)
+    h = cascaded_channel(ch.H, ch.g, ch.w, phases)
+    F_ref = precoder_for_phases(expected, h, tx_power_w(sc), ch.noise_power)
+    torch.testing.assert_close(F, F_ref, rtol=1e-4, atol=1e-6 * float(F_ref.abs().max()))
+    torch.testing.assert_close(rate.double(), sum_rate(h, F_ref, ch.noise_power).double().cpu(), rtol=1e-4, atol=0.0)

@@ -26,7 +26,7 @@ figure:
     overrides: [agent=sumrate, network=gnn, env.observation=cascaded, env.normalization=none]
     scales:
       smoke: [num_envs=4, budget.episodes=1, budget.episode_steps=2, network.hidden=16, network.refine_steps=0, network.rate_steps=0,
-              network.user_chains=0]
+              network.user_chains=0, network.select_best=false]
       quick: [num_envs=16, budget.episodes=1, budget.episode_steps=12]
       paper: [num_envs=128, budget.episodes=3, budget.episode_steps=100]
   solver_options:

@@ -41,7 +41,7 @@ figure:
     overrides: [agent=sumrate, network=gnn, env.normalization=none]
     scales:
       smoke: [num_envs=4, budget.episodes=1, budget.episode_steps=2, network.hidden=16, network.refine_steps=0, network.rate_steps=0,
-              network.user_chains=0]
+              network.user_chains=0, network.select_best=false]
       quick: [num_envs=32, budget.episodes=1, budget.episode_steps=25]
       paper: [num_envs=64, budget.episodes=3, budget.episode_steps=100]
   panels:

@@ -74,6 +74,12 @@ class GNNConfig:
             fixed precoder (:func:`ris_thz.beamforming.alignment.sum_rate_direction`, wmmse3 F), mu_s learned
             (starts at 1 rad-scale). Unlike the alignment steps it weighs every user by what it adds to the sum
             rate, so the network can serve several users where that pays (deep-unfolded projected gradient).
+        select_best: ``gnn`` with ``user_chains`` only; at inference (eval mode) keep, per channel, the best of
+            the network's phases and the user chains by the closed-form sum rate with the wmmse3 precoder
+            (:func:`ris_thz.beamforming.alignment.candidate_sum_rates`): the single action is then never below
+            the best of those chains. Training (train mode) is unchanged.
+        select_chains: the chains that compete with ``select_best``: the m of highest single-user gain
+            (min(K, m) + 1 evaluations per channel; at low SNR the best chain is among the strongest).
     """
 
     name: str = "gnn"
@@ -88,6 +94,8 @@ class GNNConfig:
     user_chains: int = 0
     chain_rates: bool = False
     rate_steps: int = 0
+    select_best: bool = False
+    select_chains: int = 8
 
 
 @dataclass
@@ -181,6 +189,10 @@ class SumRateConfig(AgentBase):
     min_lr: float = 1e-5
     grad_clip: float = 1.0  # max global gradient norm (0 = off)
     precoder: str = "env"  # differentiable F for phases mode: env (= env.phases_precoder) | rzf | zf_wf | wmmse_unrolled
+    # F for the policy's phases at held-out evaluation (evaluate_policy: train's summary, evaluate, figures):
+    # any env.phases_precoder (wmmse<T>, wmmse, zf_wf, ...); None = the training one. The network is trained
+    # with the cheap differentiable one and served with a stronger one: its phases are the same, F is better.
+    eval_precoder: Optional[str] = None
 
 
 @dataclass

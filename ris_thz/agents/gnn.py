@@ -46,8 +46,8 @@ from torch import nn
 from ..envs import unwrap
 from .config import GNNConfig
 from ..envs.layout import complex_to_features
-from ..beamforming.alignment import (chain_sum_rates, hop_beam_gains, hop_user_factor, sum_rate_direction,
-                                     user_alignment)
+from ..beamforming.alignment import (candidate_sum_rates, chain_sum_rates, hop_beam_gains, hop_user_factor,
+                                     sum_rate_direction, user_alignment)
 from ..system import cascaded_channel, feasible_phases, tie_phases
 
 Tensor = torch.Tensor
@@ -194,6 +194,12 @@ class GNNPolicy(nn.Module):
         if self.user_chains and not int(cfg.refine_steps):
             raise ValueError("gnn config user_chains: needs refine_steps >= 1 (the chains are mixed by the selection)")
         self.chain_rates = bool(cfg.chain_rates)
+        self.select_best, self.select_chains = bool(cfg.select_best), int(cfg.select_chains)
+        if self.select_chains < 1:
+            raise ValueError(f"gnn config select_chains: must be >= 1, got {cfg.select_chains}")
+        if self.select_best and not self.user_chains:
+            raise ValueError("gnn config select_best: needs user_chains >= 1 (it compares against the users' chains); "
+                             "set network.select_best=false with network.user_chains=0")
         in_dim = (self.observed * (2 * M * sum(self.Ns) + 2 * M) + (1 if self.user_chains else 0)
                   + (1 if self.chain_rates else 0))
         self.encode = _mlp(in_dim, h, act, ln)
@@ -281,6 +287,8 @@ class GNNPolicy(nn.Module):
             thetas = self._refine(H, g, w, thetas, score)
         if self.rate_steps:
             thetas = self._rate_ascent(H, g, w, thetas)
+        if self.select_best and not self.training:
+            thetas = self._best_of_chains(Hc, gc, wc, thetas, chain_theta, chain_gain)
         parts += [complex_to_features(t, 1, self.layout) for t in thetas]
         return torch.cat(parts, -1)
 
@@ -306,6 +314,18 @@ class GNNPolicy(nn.Module):
                 theta[i] = feasible_phases(new + keep[s].to(new.real.dtype) * theta[i], self.hardware, True)
         return theta
 
+    def _best_of_chains(self, H, g, w, thetas, chains, gains):
+        """``select_best`` (eval mode): per channel, the best of the network's phases and the ``select_chains``
+        user chains of highest single-user gain by the closed-form sum rate (wmmse3 precoder; wideband: on the
+        centre subcarrier)."""
+        theta = [feasible_phases(t.to(w.dtype), self.hardware) for t in thetas]
+        if chains[0].shape[1] > self.select_chains:  # only the strongest chains compete (K + 1 -> m + 1 rates)
+            top = gains.topk(self.select_chains, dim=-1).indices  # [B, m]
+            chains = [c.gather(1, top.unsqueeze(-1).expand(-1, -1, c.shape[-1])) for c in chains]
+        cands = [torch.cat([t.unsqueeze(1), c], 1) for t, c in zip(theta, chains)]  # [B, 1 + K, N_i]
+        best = candidate_sum_rates(H, g, w, cands).argmax(-1)  # [B]
+        pick = torch.arange(best.shape[0], device=best.device)
+        return [c[pick, best] for c in cands]
 
     def _rows(self, theta: list[Tensor]) -> list[Tensor]:
         """Per-channel phases on the channel rows (wideband: repeated over the S_obs observed subcarriers)."""

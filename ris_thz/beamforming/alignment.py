@@ -96,6 +96,28 @@ def chain_sum_rates(H: Sequence[Tensor], g: Tensor, w: Tensor, chains: Sequence[
     return sum_rate(h, rzf(h, 1.0, 1.0), 1.0).reshape(B, K)
 
 
+def candidate_channels(H: Sequence[Tensor], g: Tensor, w: Tensor, candidates: Sequence[Tensor]) -> Tensor:
+    """Composite channels [B, C, K, M] of all K users under each of C phase candidates (``candidates``: I
+    tensors [B, C, N_i]; eq. sys_1 from the user side), broadcasting H over the candidates (no C-fold copy)."""
+    x = g.unsqueeze(1)  # [B, 1, K, N_I]
+    for H_i, t in zip(reversed(H), reversed(candidates)):
+        x = (x * t.unsqueeze(-2)) @ H_i.unsqueeze(1)  # [B, C, K, N_{i-1}]
+    return x + w.unsqueeze(1)
+
+
+@torch.no_grad()
+def candidate_sum_rates(H: Sequence[Tensor], g: Tensor, w: Tensor, candidates: Sequence[Tensor],
+                        precoder_iters: int = 3) -> Tensor:
+    """Sum rate [B, C] (eq. sys_6) of each phase candidate with ``precoder_iters`` unrolled WMMSE steps from RZF
+    (the sumrate learner's env precoder ``wmmse3``), at unit power and noise (pass channels scaled by
+    sqrt(P_t) / sigma_n)."""
+    h = candidate_channels(H, g, w, candidates)
+    B, C, K, M = h.shape
+    flat = h.reshape(B * C, K, M)
+    F = unrolled_wmmse(flat, int(precoder_iters), 1.0, 1.0)
+    return sum_rate(flat, F, 1.0).reshape(B, C)
+
+
 def sum_rate_direction(H: Sequence[Tensor], g: Tensor, w: Tensor, phases: Sequence[Tensor], hop: int,
                        precoder_iters: int = 3) -> Tensor:
     """The ascent direction of the sum rate (eq. sys_6) in the phases of hop ``hop`` at fixed precoder:

@@ -24,9 +24,12 @@ def policy_env(cfg, channels: Channels, *, steps: int, device, stats: dict | Non
     """An env serving ``channels`` (env b -> channel b) for ``steps`` policy steps, whitening like training, and
     returning every step's feasible action (``env.keep_state``). ``estimates``: the BS's estimate of each channel
     (imperfect CSI: the policy reads it, the rate is the truth's); None = perfect CSI, whatever CSI the policy
-    was trained under (the evaluation, not the checkpoint, says what the BS knows)."""
+    was trained under (the evaluation, not the checkpoint, says what the BS knows). ``agent.eval_precoder``
+    (sumrate) replaces ``env.phases_precoder``: F for the policy's phases at evaluation."""
     cfg.env.episode_steps = max(int(cfg.env.episode_steps), int(steps))  # one episode covers the whole run
     cfg.env.keep_state = True
+    if cfg.agent.get("eval_precoder"):  # the sumrate learner is served with its (stronger) evaluation precoder
+        cfg.env.phases_precoder = str(cfg.agent.eval_precoder)
     if "csi" in cfg:
         cfg.csi.nmse = 0.0  # the env draws no estimate of its own: ``estimates`` is the evaluation's
     if any_users(cfg) and channels.num_users != int(cfg.scenario.users):
