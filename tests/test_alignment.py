@@ -62,6 +62,34 @@ def test_align_solver_is_the_best_user_of_its_chains_brute_force():
         solve("align", ch, power=1.0, precoder="nope")
 
 
+def test_align_shortlist_solves_only_the_best_screened_chains_brute_force():
+    """shortlist=s < K: the s chains with the best 3-step-WMMSE rate are solved with the full WMMSE and the best
+    of those wins (recomputed by hand); shortlist >= K is the all-K rule exactly."""
+    from ris_thz.beamforming.wmmse import unrolled_wmmse
+
+    cfg = ScenarioConfig(kind="iid", num_hops=2, users=6, antennas=4, ris_elements=8, snr_db=10.0)
+    ch = sample_channels(cfg, 5, generator=make_generator(11))
+    noise = ch.noise_tensor()
+    chains, _ = user_alignment(ch.H, ch.g, ch.w, rounds=3)
+    screen, full = [], []
+    for k in range(ch.num_users):
+        h = cascaded_channel(ch.H, ch.g, ch.w, [c[:, k] for c in chains])
+        hn = h / noise.sqrt().reshape(-1, 1, 1)  # the solver's normalised problem: unit power and noise
+        screen.append(sum_rate(hn, unrolled_wmmse(hn, 3), 1.0))
+        full.append(sum_rate(h, wmmse(h, 1.0, noise)[0], noise))
+    screen, full = torch.stack(screen, -1), torch.stack(full, -1)
+    top = screen.topk(2, dim=-1).indices
+    want = full.gather(-1, top).max(-1).values
+    res = solve("align", ch, power=1.0, rounds=3, shortlist=2)
+    torch.testing.assert_close(res.sum_rate, want, rtol=1e-4, atol=1e-4)
+    every = solve("align", ch, power=1.0, rounds=3, shortlist=0)
+    torch.testing.assert_close(every.sum_rate, full.max(-1).values, rtol=1e-4, atol=1e-4)
+    same = solve("align", ch, power=1.0, rounds=3, shortlist=6)
+    assert torch.equal(same.sum_rate, every.sum_rate)
+    with pytest.raises(ValueError, match="shortlist"):
+        solve("align", ch, power=1.0, shortlist=-1)
+
+
 def test_chain_sum_rates_score_every_chain_for_all_users_brute_force():
     from ris_thz.beamforming.alignment import chain_sum_rates
     from ris_thz.beamforming.linear import rzf

@@ -160,18 +160,32 @@ def _random(problem: Problem, precoder: str = "auto", tries: int = 1, chunk: int
 
 
 @register_solver("align")
-def _align(problem: Problem, rounds: int = 10, precoder: str = "wmmse") -> dict:
+def _align(problem: Problem, rounds: int = 10, precoder: str = "wmmse", shortlist: int = 8) -> dict:
     """Single-user alignment, best of K (:mod:`.alignment`): for every user, ``rounds`` rounds of "MRT to the
     user, then align each hop to it" from theta = 1; the user whose phases give the best sum rate with
-    ``precoder`` (default the WMMSE solver; ``wmmse<T>``, closed forms, ``auto``) wins. K evaluations."""
+    ``precoder`` (default the WMMSE solver; ``wmmse<T>``, closed forms, ``auto``) wins.
+
+    With the iterative ``wmmse`` and K > ``shortlist``, every chain is first screened with 3 unrolled WMMSE
+    steps and only the best ``shortlist`` per channel are solved to convergence (the full solver on all K chains
+    dominates the cost at K = 32); ``shortlist`` >= K (or 0) solves all K, the former rule."""
     if int(rounds) < 0:
         raise ValueError(f"rounds: must be >= 0, got {rounds}")
+    if int(shortlist) < 0:
+        raise ValueError(f"shortlist: must be >= 0 (0 = every chain with the full precoder), got {shortlist}")
     K = problem.num_users
     precoder = _fixed_phase_name(precoder, K, problem.num_antennas)
     chains, _ = user_alignment(problem.H, problem.g, problem.w, int(rounds), hardware=problem.hardware)
     theta = [c.reshape(-1, c.shape[-1]) for c in chains]  # index b * K + k, as repeat_interleave(K)
-    _, F, theta = _best_candidate(problem, theta, K, precoder)
-    return _fixed(F, theta, info={"precoder": precoder, "rounds": int(rounds)})
+    n = K
+    if precoder == "wmmse" and 0 < int(shortlist) < K:
+        B = problem.batch_size
+        h = problem.repeat_interleave(K).h_eff(theta)
+        screen = sum_rate(h, unrolled_wmmse(h, 3), 1.0).view(B, K)
+        top = screen.topk(int(shortlist), dim=-1).indices  # [B, s]
+        rows = (torch.arange(B, device=top.device).unsqueeze(-1) * K + top).reshape(-1)
+        theta, n = [t[rows] for t in theta], int(shortlist)
+    _, F, theta = _best_candidate(problem, theta, n, precoder)
+    return _fixed(F, theta, info={"precoder": precoder, "rounds": int(rounds), "shortlist": n})
 
 
 # AO and the Riemannian reference take their options straight from their own signatures.
