@@ -103,8 +103,11 @@ def plot_distance(meta: dict, rows: list[dict], path: Path) -> Path:
     threshold = float(fig_spec.get("threshold_gbps", 1.0))
     policy = meta.get("policy") or {}
     policy_panels = {r["panel"] for r in rows if r.get("method") == "policy"}
+    d_range = policy.get("distance_range_m")
     for ax, panel in zip(axes.flat, panels):
-        if panel in policy_panels and "distance_m" in policy:
+        if panel in policy_panels and d_range:  # trained over the axis: shade the training range
+            ax.axvspan(float(d_range[0]), float(d_range[1]), color="0.85", alpha=0.25, lw=0)
+        elif panel in policy_panels and "distance_m" in policy:
             ax.axvline(float(policy["distance_m"]), color="0.45", lw=0.8, ls="-.")
             ax.annotate(f"DRL policies trained at d = {float(policy['distance_m']):g} m", fontsize=6, color="0.3",
                         xy=(float(policy["distance_m"]), 1.0), xycoords=("data", "axes fraction"),
@@ -137,8 +140,13 @@ def plot_distance(meta: dict, rows: list[dict], path: Path) -> Path:
     for ax in list(axes.flat)[len(panels):]:
         ax.axis("off")
     n = int(max(r["channel"] for r in rows)) + 1
-    note = (f"; DRL: one held-out policy per curve trained at {float(policy['distance_m']):g} m, other distances "
-            "out of distribution" if policy_panels and "distance_m" in policy else "")
+    if policy_panels and d_range:
+        note = f"; DRL: one held-out policy per curve trained over {float(d_range[0]):g}-{float(d_range[1]):g} m"
+    elif policy_panels and "distance_m" in policy:
+        note = (f"; DRL: one held-out policy per curve trained at {float(policy['distance_m']):g} m, other distances "
+                "out of distribution")
+    else:
+        note = ""
     fig.suptitle(f"{fig_spec['title']}\n(mean over {n} channels, band: 95 % CI; scale={meta['scale']}{note})",
                  fontsize=10)
     return save_figure(fig, path)
