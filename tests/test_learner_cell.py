@@ -206,6 +206,9 @@ def test_training_summary_reports_equal_time_and_the_inference_cost(tmp_path):
         # the kept setting fits the budget, or it is the smallest one and says so
         assert p["within_budget"] == (p["ms_per_channel"] <= eq["budget_ms_per_channel"])
     assert summary["eval_refine_steps"] == 1
+    ph = summary["phase_seconds"]  # the wall time of each phase; the schemes' shares fit inside the evaluation
+    assert ph["train"] > 0 and ph["evaluate"] > 0 and {"zf_wf", "ao"} <= set(ph["schemes"])
+    assert sum(v for k, v in ph["schemes"].items() if k != "sumrate_heldout") < ph["evaluate"]
     torch.testing.assert_close(torch.tensor(summary["schemes"]["sumrate_heldout"]["mean_sum_rate"]),
                                torch.tensor(single["mean_sum_rate"]))
 

@@ -247,6 +247,10 @@ def format_summary(summary: dict, out: Path) -> str:
     if t.get("env_steps_per_s"):
         lines.append(f"trained {t['env_steps']} env steps ({t['frames']} frames, {t['updates']} updates); "
                      f"{t['frames_per_s']:.0f} frames/s, {t['updates_per_s']:.1f} updates/s this session")
+    ph = summary.get("phase_seconds")
+    if ph:
+        each = ", ".join(f"{k} {v:.1f} s" for k, v in sorted(ph["schemes"].items(), key=lambda kv: -kv[1]))
+        lines.append(f"wall time: train {ph['train']:.1f} s, evaluate {ph['evaluate']:.1f} s ({each})")
     for name, why in summary.get("skipped_schemes", {}).items():
         lines.append(f"skipped {name}: {why}")
     csi = summary.get("csi") or {}

@@ -164,15 +164,21 @@ def run(cfg: DictConfig, out_dir: str | Path, *, progress: bool = True) -> dict[
         ctx = TrainContext(cfg, env, learner, state, logger, save=lambda: checkpoint(out / CHECKPOINT_NAME, ctx),
                            device=device, label=label, resumed=resume_state is not None, progress=progress,
                            resume_state=resume_state)
+        t_train = time.perf_counter()
         with STOP.deferring():  # SIGINT / SIGTERM: the trainer stops at the end of its step
             stats = spec.train(ctx)
         ctx.save()
+        t_eval = time.perf_counter()
         if STOP.requested is not None:
             name = signal_name(STOP.requested)
             raise RunInterrupted(STOP.requested, f"{name} at step {state.step} of {ctx.total_steps}: "
                                  f"{CHECKPOINT_NAME} saved in {out}; continue with resume={out}")
         summary = evaluate_run(cfg, out, label, eval_set, eval_seed, state, device)
         summary["train"] = train_summary(stats, state, learner, int(env.batch_size[0]))
+        n = realisations_of(eval_set)  # wall time of each phase; every scheme's share from its ms per channel
+        summary["phase_seconds"] = {"train": t_eval - t_train, "evaluate": time.perf_counter() - t_eval,
+                                    "schemes": {k: 1e-3 * v["mean_solve_time_ms"] * n for k, v in
+                                                summary["schemes"].items() if v.get("mean_solve_time_ms")}}
         write_json_atomic(out / "summary.json", summary)
         logger.log_summary({f"{label}_mean_sum_rate": summary["schemes"][label]["mean_sum_rate"],
                             "ratio_to_best_classical": summary.get("ratio_to_best_classical") or float("nan")})
