@@ -292,3 +292,24 @@ def test_the_policy_is_served_with_its_evaluation_precoder(tmp_path, eval_precod
     F_ref = precoder_for_phases(expected, h, tx_power_w(sc), ch.noise_power)
     torch.testing.assert_close(F, F_ref, rtol=1e-4, atol=1e-6 * float(F_ref.abs().max()))
     torch.testing.assert_close(rate.double(), sum_rate(h, F_ref, ch.noise_power).double().cpu(), rtol=1e-4, atol=0.0)
+
+
+def test_a_short_run_of_the_default_learner_beats_theta_one_at_k32(tmp_path):
+    """The default agent (sumrate + GNN, served with select_best and eval_precoder) after a smoke-sized run at
+    the design card's K = 32, I = 2 (smaller arrays): its held-out single action beats RZF at theta = 1 by
+    more than 1.5x and reaches at least 0.9 of align (means over 8 channels)."""
+    from hydra import compose, initialize_config_dir
+
+    from ris_thz.config import CONF_DIR
+    from ris_thz.train import run
+
+    with initialize_config_dir(config_dir=CONF_DIR, version_base=None):
+        cfg = compose("train", overrides=["hop=2", "users=32", "ris_elements=16", "budget=smoke", "num_envs=4",
+                                          "budget.eval_channels=8", "eval_schemes=[rzf,align]",
+                                          "budget.eval_polish_iters=0", "budget.num_threads=1",
+                                          f"out_dir={tmp_path}"])
+    assert cfg.agent.algorithm == "sumrate" and cfg.network.kind == "gnn" and cfg.network.select_best
+    summary = run(cfg, tmp_path, progress=False)
+    single = summary["policy_single_action"]
+    assert single["ratio_to"]["rzf"] > 1.5, single["ratio_to"]
+    assert single["ratio_to"]["align"] > 0.9, single["ratio_to"]
