@@ -60,7 +60,7 @@ def test_distance_figure_counts_equal_the_solver_and_training_calls(tmp_path, mo
         solved.append(channels.batch_size)
         return [{"sum_rate": 1.0, "throughput_gbps": 1.0}] * channels.batch_size
 
-    def fake_train_policy(cfg, out_dir, *, distance, seed, num_channels):
+    def fake_train_policy(cfg, out_dir, *, distance, seed, num_channels, distance_range=None):
         tc = effective_config(runner.train_config(cfg, {"mode": "heldout"}))
         trained.append((int(tc.budget.episodes) * int(tc.budget.episode_steps), int(tc.num_envs)))
         return {}
