@@ -13,12 +13,18 @@ Columns: mean sum rate (bit/s/Hz) +- 95 % CI (1.96 standard errors), ms per chan
 B; noisy on a shared machine), CPU ms per channel (process CPU time / B, all threads: less sensitive to
 other jobs), iterations of the solver's main loop.
 
-``--speed`` (issue 15): ``ao`` and ``rcg`` before / after on the same seeded channels in the same run, one
+``--speed``: ``ao`` and ``rcg`` before / after on the same seeded channels in the same run, one
 torch thread, B = 64: iid, ``scenario=paper_aperture`` I = 1 and I = 2 (and ``--k32``: K = 32, I = 2, what
 ``python -m ris_thz.train hop=2 users=32`` evaluates; the reference AO there runs on ``--k32-reference``
 channels only, it takes minutes). "before" is the solver of commit ``REFERENCE_COMMIT`` loaded from git
 (ao.py, rcg.py, phases.py, base.py of that commit; the other modules are today's), so the ratio stays
 reproducible after later commits. ms per channel: median of ``--repeats`` runs (the reference: one run).
+
+Convergence table (``--convergence`` alone, ``--no-convergence`` to leave it out): ao divided by a manifold
+reference channel by channel (min, mean, channels below 0.995) on small Rayleigh channels with a strong direct
+link (I = 2, M = 4, K = 1 and 2, :func:`strong_direct_link_sets`), where AO's element steps crawl across plateaus;
+"before" is the ao of ``PLATEAU_COMMIT`` (stopped on a per-iteration gain), the reference rcg with
+``--reference-restarts`` restarts and ``--reference-iters`` iterations without early stop.
 """
 
 from __future__ import annotations
@@ -93,7 +99,7 @@ def paper_rows(channels: int = 32) -> list[dict]:
     return rows
 
 
-REFERENCE_COMMIT = "0e3eb6d"  # the last commit before the fast AO (issue 15)
+REFERENCE_COMMIT = "0e3eb6d"  # the last commit before the fast AO
 _REPO = Path(__file__).resolve().parent.parent
 
 
@@ -153,17 +159,18 @@ def speed_settings(channels: int = 64, k32: bool = False) -> list[tuple]:
     return out
 
 
-def speed_rows(channels: int = 64, repeats: int = 3, k32: bool = False, k32_reference: int = 4) -> list[dict]:
-    """ao / rcg today vs ``REFERENCE_COMMIT`` (module doc), one torch thread."""
+def speed_rows(channels: int = 64, repeats: int = 3, k32: bool = False, k32_reference: int = 4,
+               commit: str = REFERENCE_COMMIT) -> list[dict]:
+    """ao / rcg today vs ``commit`` (default ``REFERENCE_COMMIT``, module doc), one torch thread."""
     from ris_thz.beamforming.ao import alternating_optimisation
     from ris_thz.beamforming.rcg import riemannian_ascent
     from ris_thz.channel import Channels
 
     threads = torch.get_num_threads()
     torch.set_num_threads(1)
-    ref = reference_solvers()
+    ref = reference_solvers(commit)
     if not ref:
-        print(f"--speed: git or commit {REFERENCE_COMMIT} not available, no reference columns")
+        print(f"--speed: git or commit {commit} not available, no reference columns")
     rows = []
     try:
         for label, ch, power in speed_settings(channels, k32):
@@ -215,21 +222,94 @@ def _print_speed(rows: list[dict], header: bool = True) -> None:
               f"{r['theta1']:>8.4f} {r['below_theta1']:>8d}{note}", flush=True)
 
 
+PLATEAU_COMMIT = "5c606fd"  # the last commit whose AO stopped on a per-iteration gain (the "before" of the rows below)
+
+
+def strong_direct_link_sets(channels: int = 64) -> list[tuple]:
+    """(label, Channels, P_t) of the convergence table: Rayleigh I = 2, M = 4, direct link 10x (variance 100
+    against ~N_1 N_2 = 48 for the cascade), P / sigma^2 = 10, seed 11: K = 1 with N = (8, 6) and (6, 8), K = 2
+    with N = (8, 6). Small channels where AO's element steps crawl (module doc of ris_thz.beamforming.ao)."""
+    from ris_thz.channel import Channels
+
+    out = []
+    for users, elements in ((1, (8, 6)), (1, (6, 8)), (2, (8, 6))):
+        ch = sample_iid_channels(channels, antennas=4, users=users, ris_elements=list(elements),
+                                 generator=make_generator(11), dtype=torch.complex128)
+        out.append((f"K={users} N={elements[0]},{elements[1]}", Channels(H=ch.H, g=ch.g, w=10.0 * ch.w,
+                                                                         noise_power=1.0), 10.0))
+    return out
+
+
+def convergence_rows(channels: int = 64, reference_restarts: int = 16, reference_iters: int = 800) -> list[dict]:
+    """ao / manifold reference per channel (min, mean, channels below 0.995) on :func:`strong_direct_link_sets`,
+    for today's ao and that of ``PLATEAU_COMMIT``; the reference is rcg with ``reference_restarts`` restarts run
+    ``reference_iters`` iterations (tol = 0, no early stop). One torch thread."""
+    from ris_thz.beamforming.ao import alternating_optimisation
+
+    threads = torch.get_num_threads()
+    torch.set_num_threads(1)
+    before = reference_solvers(PLATEAU_COMMIT).get("ao")
+    rows = []
+    try:
+        for label, ch, power in strong_direct_link_sets(channels):
+            ref = solve("rcg", ch, power=power, seed=0, restarts=reference_restarts, max_iters=reference_iters,
+                        tol=0.0).sum_rate.double()
+            row = {"setting": label, "B": ch.batch_size, "reference": ref.mean().item()}
+            for key, fn in (("before", before), ("after", alternating_optimisation)):
+                if fn is None:
+                    continue
+                rate, t, _ = _run_solver(fn, ch, power)
+                q = rate.double() / ref
+                row[key] = {"min": q.min().item(), "mean": q.mean().item(), "below": int((q < 0.995).sum()),
+                            "ms": 1e3 * t / ch.batch_size}
+            rows.append(row)
+            _print_convergence([row], header=len(rows) == 1, reference=(reference_restarts, reference_iters))
+    finally:
+        torch.set_num_threads(threads)
+    return rows
+
+
+def _print_convergence(rows: list[dict], header: bool = True, reference: tuple = (16, 800)) -> None:
+    if header:
+        print(f"ao / manifold reference (rcg, {reference[0]} restarts x {reference[1]} iterations, tol 0) per "
+              f"channel, strong direct link, I = 2, M = 4; before = ao of {PLATEAU_COMMIT}; ms/ch: wall, 1 thread")
+        print(f"{'setting':<14} {'B':>3} {'reference':>9}   {'before min / mean  <0.995  ms/ch':>33}   "
+              f"{'after min / mean  <0.995  ms/ch':>32}")
+    for r in rows:
+        cols = []
+        for key in ("before", "after"):
+            v = r.get(key)
+            cols.append(f"{v['min']:.4f} / {v['mean']:.4f} {v['below']:>6d} {v['ms']:>6.1f}" if v else f"{'-':>31}")
+        print(f"{r['setting']:<14} {r['B']:>3} {r['reference']:>9.4f}   {cols[0]:>33}   {cols[1]:>32}", flush=True)
+
+
 def main(argv=None) -> list[dict]:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--channels", type=int, default=256)
     parser.add_argument("--paper-channels", type=int, default=16)
     parser.add_argument("--no-paper", action="store_true")
-    parser.add_argument("--speed", action="store_true", help="only the ao / rcg before-after table (issue 15)")
+    parser.add_argument("--speed", action="store_true", help="only the ao / rcg before-after table")
     parser.add_argument("--no-speed", action="store_true", help="leave the before-after table out (~3 min)")
     parser.add_argument("--speed-channels", type=int, default=64)
     parser.add_argument("--repeats", type=int, default=3)
     parser.add_argument("--k32", action="store_true", help="--speed: also K = 32, I = 2")
     parser.add_argument("--k32-reference", type=int, default=4, help="channels for the reference AO at K = 32")
+    parser.add_argument("--reference-commit", default=REFERENCE_COMMIT,
+                        help=f"--speed: the 'before' solvers (default {REFERENCE_COMMIT}; {PLATEAU_COMMIT}: the AO "
+                             "with the per-iteration stopping rule)")
+    parser.add_argument("--convergence", action="store_true", help="only the ao / manifold reference table")
+    parser.add_argument("--no-convergence", action="store_true", help="leave the ao / reference table out (~2 min)")
+    parser.add_argument("--convergence-channels", type=int, default=64)
+    parser.add_argument("--reference-restarts", type=int, default=16)
+    parser.add_argument("--reference-iters", type=int, default=800)
     args = parser.parse_args(argv)
     start = time.perf_counter()
+    if args.convergence:
+        rows = convergence_rows(args.convergence_channels, args.reference_restarts, args.reference_iters)
+        print(f"total {time.perf_counter() - start:.0f} s, torch {torch.__version__}, 1 thread")
+        return rows
     if args.speed:
-        rows = speed_rows(args.speed_channels, args.repeats, args.k32, args.k32_reference)
+        rows = speed_rows(args.speed_channels, args.repeats, args.k32, args.k32_reference, args.reference_commit)
         print(f"total {time.perf_counter() - start:.0f} s, torch {torch.__version__}, 1 thread")
         return rows
     rows = iid_rows(args.channels)
@@ -238,7 +318,10 @@ def main(argv=None) -> list[dict]:
     _print(rows)
     if not args.no_speed:
         print()
-        speed_rows(args.speed_channels, args.repeats, args.k32, args.k32_reference)
+        speed_rows(args.speed_channels, args.repeats, args.k32, args.k32_reference, args.reference_commit)
+    if not args.no_convergence:
+        print()
+        convergence_rows(args.convergence_channels, args.reference_restarts, args.reference_iters)
     print(f"total {time.perf_counter() - start:.0f} s, torch {torch.__version__}, threads {torch.get_num_threads()}")
     return rows
 

@@ -1,4 +1,4 @@
-"""Fast AO / rcg (issue 15): factored element sweep, pooled screening, per-channel stopping, the theta = 1 floor.
+"""Fast AO / rcg: factored element sweep, pooled screening, per-channel stopping, the theta = 1 floor.
 
 Timing lives in ``benchmarks/bench_beamforming.py``; these tests check only what the speed-ups must not break.
 """

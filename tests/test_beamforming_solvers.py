@@ -1,4 +1,4 @@
-"""Classical beamformers: closed forms, paper Methods I/II, WMMSE, AO and RCG (issue 3, solvers part)."""
+"""Classical beamformers: closed forms, paper Methods I/II, WMMSE, AO and RCG."""
 
 from __future__ import annotations
 
@@ -353,7 +353,7 @@ def test_maxmin_function_api_any_power_scale():
     torch.testing.assert_close(sinr(h, F, 0.5).min(-1).values, gamma)
 
 
-# ---- hand-derived and typed references (issue 29) ----------------------------------------------------------------
+# ---- hand-derived and typed references ----------------------------------------------------------------
 def test_water_filling_hand_derived_levels():
     """p_k = max(0, mu - 1 / a_k), sum p_k = P, worked by hand: a = (1, 4), P = 1: mu = (1 + 1 + 1/4) / 2 = 9/8,
     p = (1/8, 7/8); a = (10, 1, 0.1), P = 1: two users active (mu = (1 + 0.1 + 1) / 2 = 1.05 < 10), p = (0.95, 0.05, 0)."""

@@ -1,4 +1,4 @@
-"""RIS element hardware (issue 12): b-bit phases and the practical phase-dependent amplitude, end to end.
+"""RIS element hardware: b-bit phases and the practical phase-dependent amplitude, end to end.
 
 References: Wu & Zhang, IEEE TCOM 2020 (b-bit uniform quantisation loses sinc^2(pi / 2^b) of the single-user SNR
 for large N: -3.92 / -0.91 / -0.22 dB for b = 1 / 2 / 3); Abeywickrama, Zhang, Wu, Yuen, IEEE TCOM 2020
@@ -173,7 +173,7 @@ def test_bbit_snr_loss_matches_sinc_squared(bits, ref_db):
     10 log10 sinc^2(pi / 2^b). Tolerance 0.1 dB: the Monte-Carlo error of the mean of cos(eps) over N = 4096
     elements and 8 channels is ~0.02 dB (std(cos eps) <= 0.31), and the finite-N bias is O(1/N)."""
     closed = 20 * math.log10(math.sin(math.pi / 2 ** bits) / (math.pi / 2 ** bits))
-    assert closed == pytest.approx(ref_db, abs=0.01)  # the issue's numbers are this formula's
+    assert closed == pytest.approx(ref_db, abs=0.01)  # the published numbers are this formula's
     snr = {}
     for b in (0, bits):
         ch = single_user_los(4096, 8, 5, RISHardware(phase_bits=b))

@@ -11,6 +11,7 @@ with :func:`ris_thz.system.sum_rate`.
 from __future__ import annotations
 
 import inspect
+import math
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
@@ -20,6 +21,7 @@ import torch
 from ..channel.container import Channels, ChannelSizes
 from ..channel.random import make_generator
 from ..channel.ris_hardware import IDEAL, RISHardware
+from ..runtime import small_solve
 from ..system import (cascaded_channel, feasible_phases, normalize_power, project_unit_modulus, random_phases,
                       sum_rate)
 
@@ -169,8 +171,59 @@ def pooled_h_eff(problem: Problem, pool: Sequence[Tensor]) -> Tensor:
     return x.view(B, K, D, M).transpose(1, 2) + problem.w.unsqueeze(1)
 
 
+def rzf_normalised(h: Tensor) -> Tensor:
+    """:func:`~.linear.rzf` at unit noise and power, h^H (h h^H + K I_K)^{-1} = (h^H h + K I_M)^{-1} h^H (push-through
+    identity), solved in the smaller of the two sizes (M x M when K > M)."""
+    from .linear import rzf  # local import: linear does not depend on base
+
+    K, M = h.shape[-2:]
+    if K <= M:
+        return rzf(h, 1.0, 1.0)
+    eye = torch.eye(M, dtype=h.dtype, device=h.device)
+    return normalize_power(small_solve(h.mH @ h + K * eye, h.mH), 1.0)
+
+
+def sum_rate_normalised(h: Tensor, F: Tensor) -> Tensor:
+    """:func:`ris_thz.system.sum_rate` at unit noise, with |x|^2 as re^2 + im^2 (no sqrt): [n]."""
+    T = h @ F
+    gains = T.real.square() + T.imag.square()
+    signal = torch.diagonal(gains, dim1=-2, dim2=-1)
+    return torch.log2(1 + signal / (gains.sum(-1) - signal + 1)).sum(-1)
+
+
+def best_rotations(problem: Problem, pool: Sequence[Tensor], score_of, rotations: int) -> tuple[list[Tensor], Tensor]:
+    """Every candidate of ``pool`` (I tensors [B, D, N_i], realised coefficients) turned, hop by hop, by the common
+    phase rotation exp(j psi), psi in {2 pi g / G : g = 0 .. G - 1} (G = ``rotations``), whose realisation by the
+    RIS (:meth:`Problem.feasible`: each element snapped to its coefficient at the turned phase) scores best with
+    ``score_of`` (h [n, K, M] -> sum rate [n]). Returns the turned pool and its scores [B, D].
+
+    Why: with a phase-dependent amplitude (or b-bit phases) turning the whole profile changes every element's
+    coefficient at once (the amplitudes the beam pays, its phase against the direct link), a direction that
+    AO's element-by-element steps cannot take; from unturned starts AO ended 8-10 % below the manifold ascent
+    (one user, N = 256, line of sight, practical amplitude). psi = 0 is one of the candidates, so no start
+    scores worse."""
+    B, D = pool[0].shape[:2]
+    real = problem.w.real.dtype
+    pool, best_score = list(pool), None
+    for i in range(problem.num_hops):
+        best = None
+        for g in range(rotations):
+            turn = torch.polar(torch.ones((), dtype=real), torch.tensor(2 * math.pi * g / rotations, dtype=real))
+            cand = problem.feasible([pool[i] * turn.to(device=pool[i].device, dtype=pool[i].dtype)])[0]
+            h = pooled_h_eff(problem, pool[:i] + [cand] + pool[i + 1:])  # [B, D, K, M]
+            score = score_of(h.reshape(B * D, *h.shape[2:])).view(B, D)
+            if best is None:  # psi = 0
+                best, best_score = cand, score
+                continue
+            better = score > best_score
+            best_score = torch.where(better, score, best_score)
+            best = torch.where(better.unsqueeze(-1), cand, best)
+        pool[i] = best
+    return pool, best_score
+
+
 def multistart_phases(problem: Problem, phases, phase_init: str, restarts: int, screen: int = 1, *,
-                      align_rounds: int = 0, scorer: str = "rzf") -> list[Tensor]:
+                      align_rounds: int = 0, scorer: str = "rzf", rotations: int = 16) -> list[Tensor]:
     """Initial phases for ``restarts`` starts, stacked as [restarts * B, N_i] (index r * B + b).
 
     Start 0 is the caller's ``phases`` / ``phase_init``. The other ``restarts - 1`` are the best of a pool per
@@ -180,10 +233,11 @@ def multistart_phases(problem: Problem, phases, phase_init: str, restarts: int, 
     ``scorer`` (screened multi-start): ``rzf`` (default; near MRT at low SNR and ZF at high SNR, so it ranks
     starts that serve few users fairly, which ZF water-filling does not), ``closed_form`` (ZF water-filling if
     K <= M, else RZF) or ``wmmse<T>`` (T unrolled WMMSE steps, ~7x the cost of RZF).
-    ``screen`` = 1 without alignment: plain random restarts.
+    ``screen`` = 1 without alignment: plain random restarts. Non-ideal RIS hardware: every pool candidate is first
+    turned by the best of ``rotations`` common phase rotations (:func:`best_rotations`; 1 = none).
     """
     from .alignment import user_alignment  # local imports: linear / wmmse / alignment do not depend on base
-    from .linear import closed_form_precoder, rzf
+    from .linear import closed_form_precoder
     from .wmmse import unrolled_iterations, unrolled_wmmse
 
     if restarts < 1:
@@ -192,6 +246,8 @@ def multistart_phases(problem: Problem, phases, phase_init: str, restarts: int, 
         raise ValueError(f"screen: must be >= 1, got {screen}")
     if align_rounds < 0:
         raise ValueError(f"align_rounds: must be >= 0, got {align_rounds}")
+    if rotations < 1:
+        raise ValueError(f"rotations: must be >= 1, got {rotations}")
     B = problem.batch_size
     first = initial_phases(problem, phases, phase_init)
     if restarts == 1 or problem.num_hops == 0:
@@ -207,17 +263,28 @@ def multistart_phases(problem: Problem, phases, phase_init: str, restarts: int, 
     if not problem.hardware.is_ideal:  # the alignment chains are continuous: score what the RIS realises
         extra = problem.feasible(extra)
     draws = extra[0].shape[0] // B
-    if draws > want:
-        h = pooled_h_eff(problem, [t.view(draws, B, -1).transpose(0, 1) for t in extra])  # [B, draws, K, M]
-        h = h.transpose(0, 1).reshape(draws * B, *problem.w.shape[1:])
-        steps = unrolled_iterations(scorer)
+    steps = unrolled_iterations(scorer)
+    if steps is None and scorer not in ("rzf", "closed_form"):
+        raise ValueError(f"scorer: expected 'rzf', 'closed_form' or 'wmmse<T>', got {scorer!r}")
+
+    def score_of(h: Tensor) -> Tensor:  # h [n, K, M] -> sum rate [n] with the scorer's precoder
         if steps is not None:
             F = unrolled_wmmse(h, steps)
-        elif scorer in ("rzf", "closed_form"):
-            F = rzf(h, 1.0, 1.0) if scorer == "rzf" else closed_form_precoder(h, 1.0, 1.0)
+        elif scorer == "rzf" or h.shape[-2] > h.shape[-1]:
+            F = rzf_normalised(h)
         else:
-            raise ValueError(f"scorer: expected 'rzf', 'closed_form' or 'wmmse<T>', got {scorer!r}")
-        score = sum_rate(h, F, 1.0).view(draws, B)
+            F = closed_form_precoder(h, 1.0, 1.0)
+        return sum_rate_normalised(h, F)
+
+    score = None
+    if not problem.hardware.is_ideal and rotations > 1:  # every candidate turned by its best common rotation
+        turned, score = best_rotations(problem, [t.view(draws, B, -1).transpose(0, 1) for t in extra], score_of,
+                                       rotations)
+        extra, score = [t.transpose(0, 1).reshape(draws * B, -1) for t in turned], score.t()
+    if draws > want:
+        if score is None:
+            h = pooled_h_eff(problem, [t.view(draws, B, -1).transpose(0, 1) for t in extra])  # [B, draws, K, M]
+            score = score_of(h.transpose(0, 1).reshape(draws * B, *problem.w.shape[1:])).view(draws, B)
         top = score.topk(want, dim=0).indices  # [restarts - 1, B]
         cols = torch.arange(B, device=top.device)
         extra = [t.view(draws, B, -1)[top, cols].reshape(want * B, -1) for t in extra]

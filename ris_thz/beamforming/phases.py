@@ -28,7 +28,7 @@ v_n = P conj(r_n) (r_n^T = row n of R_i) and the running composite channel h (it
 
 O(K M) per element (:func:`factored_element_sweep`, the same iterates as :func:`element_sweep`).
 
-RIS hardware (issue 12, :mod:`ris_thz.channel.ris_hardware`): with b-bit phases and / or the practical amplitude
+RIS hardware (:mod:`ris_thz.channel.ris_hardware`): with b-bit phases and / or the practical amplitude
 an element takes one of the coefficients c_l of :func:`ris_thz.system.element_candidates` (the 2^b levels times
 beta; continuous phase with the practical amplitude: a 64-level grid plus beta(arg q_n) exp(j arg q_n), the
 unit-amplitude optimum's phase with its amplitude: exact over that set, the continuous optimum of
@@ -68,21 +68,32 @@ def wmmse_phase_quadratic(
     return A, b
 
 
-def best_candidate_step(q: Tensor, a_nn: Tensor, candidates: Tensor, current: Tensor, hardware=None) -> Tensor:
+def best_candidate_step(q: Tensor, a_nn: Tensor, candidates: Tensor, current: Tensor, hardware=None,
+                        candidate_power: Tensor | None = None) -> Tensor:
     """argmin over c in {candidates} U {current} of a_nn |c|^2 - 2 Re(conj(c) q): one element's exact step
     on a finite coefficient set (module doc). q [B] complex, a_nn [B] real >= 0, candidates [L], current [B]
     (kept where it is at least as good, so the step never raises the quadratic). ``hardware`` with continuous
     phase (the practical amplitude on a grid): the unit-amplitude optimum's phase arg(q) realised with its
-    amplitude, beta(arg q) exp(j arg q), is one more candidate per problem (finer than the grid where it wins)."""
-    cand = candidates.expand(q.shape[0], -1)
+    amplitude, beta(arg q) exp(j arg q), is one more candidate per problem (finer than the grid where it wins).
+    ``candidate_power``: |candidates|^2 [L] (computed here when None; a sweep passes it once). Ties go to the
+    current coefficient, then to the earlier grid level (never a needless move)."""
+
+    def cost(c: Tensor) -> Tensor:  # a_nn |c|^2 - 2 Re(conj(c) q) for one coefficient per problem, c [B]
+        return a_nn * (c.real.square() + c.imag.square()) - 2 * (c.conj() * q).real
+
+    if candidate_power is None:
+        candidate_power = candidates.real.square() + candidates.imag.square()
+    # the grid: a_nn |c_l|^2 - 2 (Re q Re c_l + Im q Im c_l) as one real [B, 2] x [2, L] product
+    grid_cost = torch.addmm(a_nn.unsqueeze(-1) * candidate_power, torch.view_as_real(q),
+                            torch.view_as_real(candidates).t(), alpha=-2)
+    best_cost, index = grid_cost.min(-1)
+    best = candidates[index]
     if hardware is not None and not hardware.phase_bits:
-        cand = torch.cat([cand, feasible_phases(q, hardware).unsqueeze(-1)], -1)  # [B, L + 1]
-    cand = torch.cat([cand, current.unsqueeze(-1)], -1)  # current last: it wins ties (never a needless move)
-    cost = a_nn.unsqueeze(-1) * cand.abs().square() - 2 * (cand.conj() * q.unsqueeze(-1)).real  # [B, L']
-    # ties go to the current coefficient: compare against its cost explicitly (argmin takes the first minimum)
-    best_cost, index = cost.min(-1)
-    keep = cost[:, -1] <= best_cost
-    return torch.where(keep, current, cand.gather(-1, index.unsqueeze(-1)).squeeze(-1))
+        extra = feasible_phases(q, hardware)
+        extra_cost = cost(extra)
+        finer = extra_cost < best_cost
+        best, best_cost = torch.where(finer, extra, best), torch.where(finer, extra_cost, best_cost)
+    return torch.where(cost(current) <= best_cost, current, best)
 
 
 def element_sweep(theta: Tensor, A: Tensor, b: Tensor, sweeps: int = 1, hardware=None) -> Tensor:
@@ -92,13 +103,15 @@ def element_sweep(theta: Tensor, A: Tensor, b: Tensor, sweeps: int = 1, hardware
     N = theta.shape[-1]
     diag = torch.diagonal(A, dim1=-2, dim2=-1)
     candidates = element_candidates(hardware, theta.dtype, theta.device)
+    power = None if candidates is None else candidates.real.square() + candidates.imag.square()
     for _ in range(sweeps):
         for n in range(N):
             s = (A[:, n, :] * theta).sum(-1) - diag[:, n] * theta[:, n]
             if candidates is None:
                 theta[:, n] = project_unit_modulus(b[:, n] - s)
             else:
-                theta[:, n] = best_candidate_step(b[:, n] - s, diag[:, n].real, candidates, theta[:, n], hardware)
+                theta[:, n] = best_candidate_step(b[:, n] - s, diag[:, n].real, candidates, theta[:, n], hardware,
+                                                  power)
     return theta
 
 
@@ -111,6 +124,7 @@ def factored_element_sweep(
     ``hardware`` (a RISHardware, None = ideal): the step is :func:`best_candidate_step` over its coefficients."""
     B, K, M = h.shape
     candidates = element_candidates(hardware, theta.dtype, theta.device)
+    power = None if candidates is None else candidates.real.square() + candidates.imag.square()
     ck = omega * (u.real.square() + u.imag.square())  # c_k = omega_k |u_k|^2
     RF = R @ F  # [B, N, K], entry (n, k) = r_n^T f_k
     lam = (ck.unsqueeze(-1) * L).conj()  # [B, K, N] = c_k conj(l_kn)
@@ -134,7 +148,7 @@ def factored_element_sweep(
             if candidates is None:
                 new = torch.sgn(fixed[n] - grad)  # exp(j arg(b_n - sum_{m != n} A_nm theta_m))
             else:  # exact over the hardware's coefficients (module doc)
-                new = best_candidate_step(fixed[n] - grad, A_diag[:, n], candidates, th[n], hardware)
+                new = best_candidate_step(fixed[n] - grad, A_diag[:, n], candidates, th[n], hardware, power)
             h.addcmul_(l_n[n] * (new - th[n]).view(B, 1, 1), r_n[n])
             th[n] = new
     theta = torch.stack(th, -1)

@@ -13,12 +13,13 @@ Adam (elementwise, so every channel and restart stays an independent problem) dr
 * ``"joint"``: a free variable X [B, M, K] on the power sphere, F = sqrt(P) X / ||X||_F.
 
 Starts: start 0 is ``phases`` / ``phase_init``, the other ``restarts - 1`` the best of the screened pool of
-:func:`~.base.multistart_phases` (theta = 1, the K single-user alignment chains, random draws; the same pool as
-``ao``). The best iterate of every channel (over iterations and restarts) is kept, so the result is never below
-its best start. Optionally the precoder is finally refined by WMMSE (monotone) at the best phases, and, as in
-``ao``, the closed-form precoder at theta = 1 is returned wherever it is better (:func:`~.ao.keep_theta_one`).
+:func:`~.base.multistart_phases` (theta = 1, the K single-user alignment chains, random draws, each turned by its
+best common rotation on non-ideal hardware; the same pool as ``ao``). The best iterate of every channel (over
+iterations and restarts) is kept, so the result is never below its best start. Optionally the precoder is
+finally refined by WMMSE (monotone) at the best phases, and, as in ``ao``, the closed-form precoder at theta = 1
+is returned wherever it is better (:func:`~.ao.keep_theta_one`).
 
-RIS hardware (issue 12, ``problem.hardware``): the ascent is continuous in the angles (with the practical
+RIS hardware (``problem.hardware``): the ascent is continuous in the angles (with the practical
 amplitude beta(phi) inside the objective, differentiable), then the best phases are realised
 (:func:`ris_thz.system.feasible_phases`: quantised to the 2^b levels) before the WMMSE polish, so the precoder
 fits the phases the RIS applies. ``discrete_sweeps`` > 0 then runs that many discrete AO iterations
@@ -74,6 +75,7 @@ def riemannian_ascent(
     screen: int = 16,
     align_rounds: int = 3,
     scorer: str = "rzf",
+    rotations: int = 16,
     max_iters: int = 400,
     lr: float = 0.1,
     lr_decay: float = 0.995,
@@ -100,12 +102,13 @@ def riemannian_ascent(
     if int(discrete_sweeps) > 0 and problem.num_hops > 0:
         return _discrete_refinement(problem, riemannian_ascent(
             problem, phases=phases, phase_init=phase_init, restarts=restarts, screen=screen,
-            align_rounds=align_rounds, scorer=scorer, max_iters=max_iters, lr=lr, lr_decay=lr_decay, tol=tol,
-            patience=patience, precoder=precoder, polish_iters=polish_iters, theta_one_floor=theta_one_floor),
+            align_rounds=align_rounds, scorer=scorer, rotations=rotations, max_iters=max_iters, lr=lr,
+            lr_decay=lr_decay, tol=tol, patience=patience, precoder=precoder, polish_iters=polish_iters,
+            theta_one_floor=theta_one_floor),
             int(discrete_sweeps))
     K, M = problem.num_users, problem.num_antennas
     options = dict(phases=phases, phase_init=phase_init, screen=screen, align_rounds=align_rounds, scorer=scorer,
-                   max_iters=max_iters, lr=lr, lr_decay=lr_decay, tol=tol, patience=patience,
+                   rotations=rotations, max_iters=max_iters, lr=lr, lr_decay=lr_decay, tol=tol, patience=patience,
                    polish_iters=polish_iters)
     if precoder == "auto" and K <= M and problem.num_hops > 0:
         half = (restarts + 1) // 2
@@ -120,7 +123,7 @@ def riemannian_ascent(
     if precoder == "zf_wf" and K > M:
         raise ValueError(f"users: precoder='zf_wf' needs K <= M, got K={K} > M={M}; use precoder='joint' or 'rzf'")
     theta0 = multistart_phases(problem, phases, phase_init, restarts, screen, align_rounds=align_rounds,
-                               scorer=scorer)
+                               scorer=scorer, rotations=rotations)
     prob = problem.repeat(restarts)
     angles = [t.angle().detach().clone().requires_grad_(True) for t in theta0]
     params = list(angles)
