@@ -22,7 +22,6 @@ import math
 import os
 import re
 from dataclasses import dataclass, field
-from pathlib import Path
 from typing import Any, Optional
 
 import torch
@@ -32,10 +31,11 @@ from .agents.config import AGENT_SCHEMAS, NETWORK_SCHEMAS, BudgetConfig
 from .channel.config import ScenarioConfig
 from .channel.csi import CSI_MODELS, CSIConfig
 from .envs.config import EnvConfig, resolve_auto
+from .rundir import conf_dir
 
 log = logging.getLogger(__name__)
 
-CONF_DIR = str(Path(__file__).resolve().parent.parent / "conf")  # not relative: works from console scripts
+CONF_DIR = str(conf_dir())  # absolute: the apps work from any cwd (rundir.conf_dir: checkout or wheel)
 
 
 @dataclass

@@ -23,6 +23,19 @@ from omegaconf import DictConfig, OmegaConf
 REPO_ROOT = Path(__file__).resolve().parent.parent
 
 
+def in_checkout() -> bool:
+    """True when the package runs from a source checkout (editable or dev install), not an installed wheel: the
+    checkout has its pyproject.toml and conf/ beside the package (a stray conf/ in site-packages is not one)."""
+    return (REPO_ROOT / "pyproject.toml").is_file() and (REPO_ROOT / "conf" / "train.yaml").is_file()
+
+
+def conf_dir() -> Path:
+    """The Hydra config dir: a checkout's top-level ``conf/`` (the files users edit), else the copy an installed
+    wheel carries as ``ris_thz/conf`` (pyproject maps ``conf/`` there; one source, nothing to keep in sync). A
+    plain directory, not an importlib.resources handle: wheels install unpacked and Hydra needs a path."""
+    return REPO_ROOT / "conf" if in_checkout() else Path(__file__).resolve().parent / "conf"
+
+
 @contextlib.contextmanager
 def atomic_path(path: str | Path):
     """Yield a temporary path next to ``path``; on success it replaces ``path`` in one rename.
@@ -52,6 +65,8 @@ def write_json_atomic(path: str | Path, obj: Any) -> None:
 
 def git_commit() -> str:
     """The checkout's commit (with ``-dirty`` if it has uncommitted changes), or ``unknown``."""
+    if not in_checkout():  # an installed wheel: a git repo around site-packages is not this code's commit
+        return "unknown"
     try:
         sha = subprocess.run(
             ["git", "rev-parse", "HEAD"], cwd=REPO_ROOT, capture_output=True, text=True, timeout=5, check=True

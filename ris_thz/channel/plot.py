@@ -75,9 +75,10 @@ def load_preset(name: str, **root) -> ScenarioConfig:
     rician_k, distance; figures defaults otherwise) and any ScenarioConfig field in ``root`` set directly."""
     from omegaconf import OmegaConf
 
+    from ..rundir import conf_dir
     from .config import as_scenario_config
 
-    conf = Path(__file__).resolve().parents[2] / "conf" / "scenario"
+    conf = conf_dir() / "scenario"
     knobs = dict(hop=2, users=4, antennas=8, ris_elements=64, tx_power_w=10.0, rician_k=1.0, distance=10.0)
     fields = {f.name for f in dataclasses.fields(ScenarioConfig)}
     changes = {k: v for k, v in root.items() if k in fields}
