@@ -624,14 +624,19 @@ def _forked_job(call: Callable[[], Any], job_dir: Path | None):
     are forwarded, the child checkpoints and exits 130 / 143, and the sweep stops with its summary."""
     import logging
 
+    import pickle
+
     sys.stdout.flush()
     sys.stderr.flush()
+    # the job's return value (a sweeper's objective) comes back in a file: a pipe could block either side
+    fd, result_file = tempfile.mkstemp(prefix=".ris_thz_job_", suffix=".pkl")
+    os.close(fd)
     pid = os.fork()
     if pid == 0:  # the job
         code = 0
         try:
             _FORKED_CHILD["active"] = True
-            call()
+            Path(result_file).write_bytes(pickle.dumps(call()))
         except SystemExit as exit_:
             code = exit_.code if isinstance(exit_.code, int) else (0 if exit_.code is None else 1)
         except BaseException:  # noqa: BLE001
@@ -666,6 +671,11 @@ def _forked_job(call: Callable[[], Any], job_dir: Path | None):
     finally:
         for s, handler in previous.items():
             signal.signal(s, handler if handler is not None else signal.SIG_DFL)
+        try:
+            returned = Path(result_file).read_bytes()
+        except OSError:
+            returned = b""
+        Path(result_file).unlink(missing_ok=True)
     failed = job_dir is not None and (Path(job_dir) / FAILED_NAME).is_file()
     if os.WIFSIGNALED(status):
         signum = os.WTERMSIG(status)
@@ -683,7 +693,9 @@ def _forked_job(call: Callable[[], Any], job_dir: Path | None):
         _stop_sweep(code if code in (EXIT_SIGINT, EXIT_SIGTERM) else 128 + forwarded[0])
     if code != 0 and not failed:
         record_failed_job(job_dir, None, code, f"the job exited with code {code}")
-    return None
+    if code != 0 or failed or not returned:
+        return None  # a failed job has no score: recorded in its dir, and the sweep goes on
+    return pickle.loads(returned)  # the child's own return value (plain data: train's float)
 
 
 # ris_thz.sweep registers its write_sweep_summary here on import (a utility imports no higher layer)

@@ -42,3 +42,24 @@ def test_clean_errors_one_line_exit_code(capsys):
     assert exc.value.code == 2
     err = capsys.readouterr().err
     assert err.strip() == "error: users: must be >= 1, got 0"
+
+
+def test_a_forked_sweep_job_returns_its_value_and_a_failed_one_none(tmp_path, monkeypatch):
+    """In a multirun every job runs in a forked child (clean_errors): its return value (train's objective, for
+    a sweeper) comes back to the launcher; a failed job is recorded in its dir and returns no score."""
+    from ris_thz import rundir
+
+    monkeypatch.setattr(rundir, "_hydra_job", lambda: (tmp_path, "job", True))
+
+    @clean_errors
+    def good():
+        return 0.75
+
+    @clean_errors
+    def bad():
+        raise ValueError("objective: expected one of ['ratio', 'rate', 'policy_plus_ao'], got 'x'")
+
+    assert good() == 0.75
+    assert not (tmp_path / "failed.json").exists()
+    assert bad() is None
+    assert json.loads((tmp_path / "failed.json").read_text())["exit_code"] == 2
