@@ -26,6 +26,7 @@ phase_bits: 0     # b-bit RIS phases (0 = continuous, the paper); scenario.phase
 ris_amplitude: ideal  # ideal (|theta| = 1) | practical (Abeywickrama et al. 2020); scenario.ris_beta_min / _phi_rad / _alpha
 mode: heldout
 num_envs: null    # B: null -> 64 (heldout; agent=sumrate: 256 // K in [8, 64]) or budget.eval_channels (online: env b serves channel b)
+objective: ratio  # returned to a Hydra sweeper: ratio (single action / best classical) | rate | policy_plus_ao
 
 hydra:
   callbacks:

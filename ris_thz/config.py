@@ -99,6 +99,7 @@ class TrainConfig(PaperKnobs):
     distance_range: Optional[list[float]] = None  # [lo, hi] m: fresh training channels spread over the cell (heldout)
     users_range: Optional[list[int]] = None  # [lo, hi]: K drawn per update (agent=sumrate network=gnn, heldout)
     eval_schemes: list[str] = field(default_factory=lambda: ["zf_no_ris", "zf_wf", "wmmse", "method2", "align", "ao"])
+    objective: str = "ratio"  # what the app returns to a Hydra sweeper: one of OBJECTIVES (summary fields)
     init: Optional[str] = None  # alias of env.init (random | method1 | method2); None keeps env.init
     resume: Optional[str] = None  # a run dir to continue
     out_dir: Optional[str] = None  # default: Hydra's run dir
@@ -137,6 +138,10 @@ def resolve_device(device: str) -> torch.device:
 
 
 MODES = ("heldout", "online")
+# The train app's return value, for Hydra sweepers (ris_thz.evaluation.summary.objective_value): the held-out
+# single action / the best classical scheme of the run, its mean sum rate, or that action refined by AO / the
+# best classical scheme.
+OBJECTIVES = ("ratio", "rate", "policy_plus_ao")
 AGENT_ENV_KEYS = ("action_mode", "phases_precoder")  # what an agent preset may choose for the env
 
 
@@ -605,6 +610,34 @@ def validate_train_config(cfg: DictConfig) -> None:
     _check_network(c)
     if not _check_wideband_apps(c, train=True):
         _check_schemes(c, "eval_schemes")
+    objective = c.value("objective")
+    if objective is not _ABSENT and objective not in OBJECTIVES:
+        raise ValueError(f"objective: expected one of {list(OBJECTIVES)}, got {objective!r}")
+
+
+def check_objective(cfg: DictConfig) -> str:
+    """The train app's ``objective``, refused up front (one line naming the key) when the run's summary will not
+    hold it: a ratio needs a classical scheme in ``eval_schemes``, ``policy_plus_ao`` the summary's AO refinement
+    of the single action. The app's check, not :func:`validate_train_config`'s: library runs (the figures'
+    ``eval_schemes=[]``) return no objective."""
+    c = _Checks(cfg)
+    value = c.value("objective")
+    value = "ratio" if value is _ABSENT else value  # a checkpoint's config from before the key
+    if value not in OBJECTIVES:
+        raise ValueError(f"objective: expected one of {list(OBJECTIVES)}, got {value!r}")
+    if value in ("ratio", "policy_plus_ao") and not c.value("eval_schemes"):
+        raise ValueError(f"objective: {value} is a ratio to the best classical scheme of eval_schemes, which is "
+                         "empty; list one (e.g. eval_schemes=[ao]) or use objective=rate")
+    if value == "policy_plus_ao":
+        iters, solver = c.value("budget.eval_polish_iters"), c.value("budget.eval_polish_solver")
+        hops, wideband = c.value("scenario.num_hops"), _wideband_subcarriers(c) > 1
+        if wideband or not iters or solver != "ao" or not hops:
+            raise ValueError("objective: policy_plus_ao needs the AO refinement of the policy's action in the "
+                             "summary: budget.eval_polish_iters > 0, budget.eval_polish_solver=ao, hop >= 1 and "
+                             f"subcarriers=1; got budget.eval_polish_iters={iters!r}, "
+                             f"budget.eval_polish_solver={solver!r}, hop={hops!r}"
+                             + (" with wideband subcarriers" if wideband else ""))
+    return str(value)
 
 
 def _check_distance_range(c: _Checks) -> None:

@@ -6,6 +6,10 @@
     python -m ris_thz.train resume=runs/2025-01-01/12-00-00_x   # continue a killed run
     python -m ris_thz.train -m hop=1,2 users=4,32 budget=smoke  # multirun (hydra/launcher=parallel for joblib)
 
+The app returns the run's ``objective`` (``ratio``, the default: the held-out single action over the best
+classical scheme of the run; ``rate``: its mean sum rate; ``policy_plus_ao``: that action refined by AO over the
+best classical scheme), so any Hydra sweeper can optimise it (``-m hydra/sweeper=...``).
+
 Every run writes into its Hydra run dir ``runs/<date>/<time>_<overrides>/``: ``config.yaml`` and
 ``run_info.json``, ``metrics.csv`` (one row every ``logger.log_interval`` env steps), ``checkpoint.pt``
 (atomic, every ``budget.checkpoint_interval`` env steps and at the end) and ``summary.json`` (evaluation).
@@ -32,10 +36,11 @@ import logging
 from pathlib import Path
 
 import hydra
-from omegaconf import DictConfig
+from omegaconf import DictConfig, OmegaConf
 
 from .checkpoint import load_checkpoint
-from .config import CONF_DIR, known_keys
+from .config import CONF_DIR, check_objective, known_keys
+from .evaluation.summary import objective_value
 from .rundir import FAILED_NAME, claim_run_dir, clean_errors, hydra_cli, hydra_run_dir
 from .training import run
 
@@ -46,17 +51,23 @@ __all__ = ["main", "run"]
 
 @hydra.main(version_base=None, config_path=CONF_DIR, config_name="train")
 @clean_errors
-def hydra_main(cfg: DictConfig) -> None:
+def hydra_main(cfg: DictConfig) -> float:
+    """One run; returns its ``objective`` (:func:`ris_thz.evaluation.summary.objective_value`) for a Hydra
+    sweeper. A failed run returns nothing: it raises / exits non-zero (``clean_errors``)."""
     out_dir = cfg.out_dir or hydra_run_dir()
+    run_cfg = cfg
     if cfg.get("resume"):  # the checkpoint is read safely and named as the user typed it, before any write
-        load_checkpoint(cfg.resume, key="resume")
+        state = load_checkpoint(cfg.resume, key="resume")
         refuse_resume_overrides()
         resume = Path(cfg.resume)
         out_dir = resume if resume.is_dir() else resume.parent
+        run_cfg = OmegaConf.create(state.get("config") or {})  # the run continues with its own config
+    objective = check_objective(run_cfg)  # before any write: a score the summary will not hold is refused
     # one run per dir: a running run's lock, or a dir holding another run (without overwrite=true), is refused
     with claim_run_dir(out_dir, overwrite=bool(cfg.get("overwrite")), resume=bool(cfg.get("resume"))):
-        run(cfg, out_dir)
+        summary = run(cfg, out_dir)
         (Path(out_dir) / FAILED_NAME).unlink(missing_ok=True)  # a resumed run that finished is no longer failed
+    return objective_value(summary, objective)
 
 
 def refuse_resume_overrides() -> None:

@@ -51,6 +51,11 @@ TRAIN_BAD = [
     (["mode=sideways"], "mode", "expected one of ['heldout', 'online']"),
     (["num_envs=0"], "num_envs", "must be null or an integer >= 1"),
     (["eval_schemes=[zf_wf,nope]"], "eval_schemes", "unknown scheme(s) ['nope']"),
+    (["objective=best"], "objective", "expected one of ['ratio', 'rate', 'policy_plus_ao'], got 'best'"),
+    (["objective=ratio", "eval_schemes=[]"], "objective", "ratio is a ratio to the best classical scheme"),
+    (["objective=policy_plus_ao", "budget.eval_polish_iters=0"], "objective",
+     "policy_plus_ao needs the AO refinement of the policy's action"),
+    (["objective=policy_plus_ao", "budget.eval_polish_solver=rcg"], "objective", "budget.eval_polish_solver='rcg'"),
     # scenario
     (["scenario.noise_figure_db=nan"], "scenario.noise_figure_db", "must be a finite number, got nan"),
     (["scenario.ris_offset_m=nan"], "scenario.ris_offset_m", "must be a finite number, got nan"),

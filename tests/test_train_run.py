@@ -137,3 +137,49 @@ def test_cli_bad_input_is_one_line_and_nonzero(tmp_path):
     assert proc.returncode == 2
     assert "error: mode: expected one of ['heldout', 'online']" in proc.stderr
     assert "Traceback" not in proc.stderr
+
+
+def test_the_app_returns_its_objective_for_a_sweeper(tmp_path):
+    """``hydra_main`` returns the run's ``objective`` (what a Hydra sweeper optimises), each one read from the
+    summary.json the run wrote; the key changes no number of the run (same seed, same summary)."""
+    from ris_thz.evaluation.summary import objective_value
+    from ris_thz.train import hydra_main
+
+    app = hydra_main.__wrapped__  # the app under clean_errors, without Hydra's command line
+    extra = ["eval_schemes=[zf_wf,ao]", "budget.eval_polish_iters=2"]
+    values = {}
+    for objective in ("ratio", "policy_plus_ao"):
+        values[objective] = app(_cfg(*extra, f"objective={objective}", f"out_dir={tmp_path / objective}"))
+    first = json.loads((tmp_path / "ratio" / "summary.json").read_text())
+    second = json.loads((tmp_path / "policy_plus_ao" / "summary.json").read_text())
+    rates = lambda s: ({k: v["mean_sum_rate"] for k, v in s["schemes"].items()},  # noqa: E731  (not the timings)
+                       s["policy_refined"]["policy_start"]["mean_sum_rate"])
+    assert rates(first) == rates(second)
+    best = first["best_classical"]
+    assert isinstance(values["ratio"], float)
+    assert values["ratio"] == first["policy_single_action"]["ratio_to"][best] > 0
+    assert values["policy_plus_ao"] == (first["policy_refined"]["policy_start"]["mean_sum_rate"]
+                                        / first["schemes"][best]["mean_sum_rate"])
+    assert objective_value(first, "rate") == first["policy_single_action"]["mean_sum_rate"]
+
+
+def test_an_objective_the_summary_lacks_is_refused_not_made_up():
+    from ris_thz.evaluation.summary import objective_value
+
+    summary = {"best_classical": "zf_wf", "schemes": {"zf_wf": {"mean_sum_rate": 2.0}},
+               "policy_single_action": {"mean_sum_rate": 1.0, "ratio_to": {"zf_wf": 0.5}}}
+    assert objective_value(summary, "ratio") == 0.5
+    with pytest.raises(ValueError, match=r"^objective: policy_plus_ao is not in this run's summary"):
+        objective_value(summary, "policy_plus_ao")
+    with pytest.raises(ValueError, match=r"^objective: ratio is not in this run's summary"):
+        objective_value({"policy_single_action": {"mean_sum_rate": 1.0}}, "ratio")
+    with pytest.raises(ValueError, match=r"^objective: rate of this run is nan"):
+        objective_value({"policy_single_action": {"mean_sum_rate": float("nan")}}, "rate")
+
+
+def test_a_failed_run_returns_no_score(tmp_path):
+    from ris_thz.train import hydra_main
+
+    with pytest.raises(SystemExit) as exit_:  # a bad input: exit code 2, before anything is written
+        hydra_main.__wrapped__(_cfg("objective=best", f"out_dir={tmp_path / 'run'}"))
+    assert exit_.value.code == 2 and not (tmp_path / "run").exists()

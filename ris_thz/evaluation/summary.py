@@ -17,6 +17,7 @@ import torch
 
 from ..channel import Channels, make_generator
 from ..channel.csi import csi_label
+from ..config import OBJECTIVES
 from .schemes import run_schemes, scheme_rows, summarize
 
 
@@ -264,3 +265,31 @@ def format_summary(summary: dict, out: Path) -> str:
                         if wb.get("ris_ttd") else ""))
     lines.append(f"run dir: {out}")
     return "\n".join(lines)
+
+
+def objective_value(summary: dict, objective: str) -> float:
+    """The number the train app returns to a Hydra sweeper, from its summary (``objective``, :data:`OBJECTIVES`):
+    ``ratio`` -- the held-out single action (one deterministic step, no search) over the best classical scheme
+    of the run, ``policy_single_action.ratio_to[best_classical]``; ``rate`` -- that action's mean sum rate
+    (bit/s/Hz); ``policy_plus_ao`` -- that action refined by ``budget.eval_polish_iters`` AO iterations
+    (``policy_refined.policy_start``) over the same best classical scheme. A ValueError naming ``objective``
+    when the summary lacks it or it is not finite: a sweeper must never get a made-up score."""
+    if objective not in OBJECTIVES:
+        raise ValueError(f"objective: expected one of {list(OBJECTIVES)}, got {objective!r}")
+    single = summary.get("policy_single_action") or {}
+    best = summary.get("best_classical")
+    if objective == "rate":
+        value, missing = single.get("mean_sum_rate"), "policy_single_action.mean_sum_rate"
+    elif objective == "ratio":
+        value, missing = (single.get("ratio_to") or {}).get(best), "a best classical scheme (none was evaluated)"
+    else:
+        refined = summary.get("policy_refined") or {}
+        rate = (refined.get("policy_start") or {}).get("mean_sum_rate") if refined.get("solver") == "ao" else None
+        best_rate = summary["schemes"][best]["mean_sum_rate"] if best else None
+        value = rate / best_rate if rate is not None and best_rate else None
+        missing = "policy_refined (an AO refinement of the single action) and a best classical scheme"
+    if value is None:
+        raise ValueError(f"objective: {objective} is not in this run's summary: it has no {missing}")
+    if not math.isfinite(value):
+        raise ValueError(f"objective: {objective} of this run is {value!r}, not a finite number")
+    return float(value)
