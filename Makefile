@@ -10,7 +10,7 @@ export WANDB_CONFIG_DIR ?= $(CURDIR)/runs/.cache/wandb-config
 export MPLCONFIGDIR     ?= $(CURDIR)/runs/.cache/matplotlib
 export WANDB_MODE       ?= offline
 
-.PHONY: install test mutate train bench bench-gpu evaluate figures scenario-plot dashboard clean
+.PHONY: install test docs mutate train bench bench-gpu evaluate figures scenario-plot dashboard clean
 
 $(VENV)/.installed: pyproject.toml constraints-cpu.txt
 	$(PYTHON) -m venv $(VENV)
@@ -22,6 +22,9 @@ install: $(VENV)/.installed  ## create .venv with the CPU torch pin
 
 test: $(VENV)/.installed  ## run the test suite (wandb disabled)
 	WANDB_MODE=disabled $(PY) -m pytest tests
+
+docs: $(VENV)/.installed  ## regenerate docs/configuration.md and the apps' --help from the config schemas
+	$(PY) tools/gen_config_docs.py
 
 mutate: $(VENV)/.installed  ## mutation check of the physics modules (curated one-line mutations, several minutes)
 	OMP_NUM_THREADS=1 WANDB_MODE=disabled $(PY) tools/mutate.py $(ARGS)

@@ -36,7 +36,7 @@ SETTINGS = {
     "S3": ("paper_aperture, I=2, d=5 m", ["scenario=paper_aperture", "hop=2", "distance=5"]),
     "S4": ("paper_aperture, I=2, K=32 > M (design card)", ["scenario=paper_aperture", "hop=2", "users=32"]),
 }
-# The learner of the README table (agent=sumrate network=gnn) at the budget that gives its numbers.
+# The learner of the docs/results.md table (agent=sumrate network=gnn) at the budget that gives its numbers.
 LEARNER = ["agent=sumrate", "network=gnn", "num_envs=128", "budget.episodes=3", "budget.episode_steps=100",
            "budget.eval_refine_steps=1", "budget.num_threads=1"]
 ONLINE_TARGET = 0.95

@@ -2,6 +2,7 @@
 defaults:
   - evaluate_schema
   - scenario: paper_aperture   # as `make train`; scenario=paper: the literal reading
+  - override hydra/help: evaluate  # --help: the preset groups and the short keys (make docs writes it)
   - _self_
 
 hop: 2            # I, as `make train` (a checkpoint= run needs its own sizes)

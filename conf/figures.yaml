@@ -10,6 +10,7 @@ defaults:
   - agent: ddpg
   - budget: quick            # replaced by budget=<scale> unless given on the command line
   - logger: csv
+  - override hydra/help: figures  # --help: the preset groups and the short keys (make docs writes it)
   - _self_
   - override network: paper   # the agent preset brings network=small; the figures use the paper's networks
 

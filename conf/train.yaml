@@ -3,10 +3,11 @@ defaults:
   - train_schema
   - scenario: paper_aperture   # the RIS carries the link here (aperture elements, blocked direct path); scenario=paper: the literal reading
   - env: default
-  - agent: sumrate      # the learner that measures best held-out (issue 22); agent=ddpg / ddpg_paper: the paper's DRL
+  - agent: sumrate      # the learner that measures best held-out (docs/results.md); agent=ddpg / ddpg_paper: the paper's DRL
   # network: each agent preset brings its own (sumrate: gnn; ddpg / ddpg_paper / td3: small, 128 x 128); network=paper (512) for budget=paper
   - budget: quick
   - logger: csv
+  - override hydra/help: train  # --help: the preset groups and the short keys (make docs writes it)
   - _self_
 
 hop: 2            # I

@@ -3,7 +3,7 @@ composed config into the one a run uses.
 
 The YAML files in ``conf/`` compose *into* these dataclasses, so a typo in an override or a value of the
 wrong type is rejected at composition time. Short top-level keys (``hop``, ``users``, ...) are the paper's
-symbols; the scenario preset interpolates them (``num_hops: ${hop}``), see README's notation table.
+symbols; the scenario preset interpolates them (``num_hops: ${hop}``), see the notation table in docs/modelling.md.
 
 * :func:`effective_config` -- composed config -> the config a training run uses (stored with its results);
 * :func:`structured_config` -- a stored config back under the schemas (checkpoints, resume);
@@ -381,7 +381,7 @@ def _wideband_subcarriers(c: _Checks) -> int:
 
 
 def _check_wideband_apps(c: _Checks, *, train: bool, policy_schemes: tuple[str, ...] = ()) -> bool:
-    """Issue 13: what train / evaluate support with wideband channels (``subcarriers`` S > 1); returns whether
+    """What train / evaluate support with wideband channels (``subcarriers`` S > 1); returns whether
     the config is wideband. Train: an agent in ``env.action_mode=phases`` (``agent=sumrate`` with any network,
     ``agent=ddpg`` / ``td3``) on the wideband env (:class:`ris_thz.envs.RISEnv`: random init, full observation,
     no residual, perfect CSI), evaluated beside the wideband schemes. Evaluate: the schemes of
@@ -446,7 +446,7 @@ def _check_csi(c: _Checks) -> None:
 
 
 def _check_ris_hardware_knobs(c: _Checks) -> None:
-    """``phase_bits`` (integer 0..8) and ``ris_amplitude`` (ideal | practical), issue 12."""
+    """``phase_bits`` (integer 0..8) and ``ris_amplitude`` (ideal | practical)."""
     from .channel.ris_hardware import AMPLITUDES, MAX_PHASE_BITS
 
     c.number("phase_bits", lo=0, hi=MAX_PHASE_BITS, integer=True, note="0 = continuous phase")

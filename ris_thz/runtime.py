@@ -3,7 +3,7 @@
 :func:`serial_lapack` -- the batched small-matrix solves of the precoders (K x K Gram inverses, M x M WMMSE
 systems, the max-min power systems) with one intra-op thread. With two, MKL threads each 32 x 32 LAPACK call
 and spends its time synchronising: ``torch.linalg.inv`` of 64 complex 32 x 32 matrices took 6 ms on one thread and
-0.5-1 s on two on this 2-core machine with other jobs running (README "Speed"); that inverse is in every step of
+0.5-1 s on two on this 2-core machine with other jobs running (docs/speed.md); that inverse is in every step of
 the K = 32 env (RZF). One thread computes each matrix on its own, so the numbers equal a one-thread run's (they
 differ from a multi-thread MKL run's in the last digits).
 
@@ -12,7 +12,7 @@ default) with a fresh ``mmap`` and returns it with ``munmap`` when freed, so a t
 step costs one page fault per 4 KiB page, every step. The batched env's flat observation is such a tensor
 (B = 1024 envs x 10,112 features x 4 B = 41 MB at M = 8, K = 4, N_i = 64, I = 2): its ``torch.cat`` spent most of
 its time in page faults. Raising the mmap and trim thresholds keeps such blocks in the heap and reuses them
-(measured: 20k -> 47k env steps/s at B = 1024, 2 threads, same numbers bit for bit; README "Speed"). Up to the
+(measured: 20k -> 47k env steps/s at B = 1024, 2 threads, same numbers bit for bit; docs/speed.md). Up to the
 trim threshold of freed memory stays with the process instead of going back to the OS, and the heap fragments
 more: applied process-wide to a K = 32 training run (64 envs, whose observation is 3.7 MB) it raised the peak
 resident size from 1.74 to 2.1-2.3 GiB for no speed. So :func:`ris_thz.envs.make_env` applies it only for an env

@@ -20,7 +20,7 @@ BASE = ["agent=ddpg", "+experiment=iid_literature", "network=small", "budget=smo
         "budget.episode_steps=25", "budget.checkpoint_interval=7", "budget.init_random_frames=40",
         "budget.eval_refine_steps=3", "budget.eval_polish_iters=2", "logger.log_interval=1", "num_envs=4",
         "eval_schemes=[zf_wf]"]
-AGENTS = {"ddpg": ["agent=ddpg"], "sumrate": ["agent=sumrate"]}  # td3 / OU: same loop (measured, see README)
+AGENTS = {"ddpg": ["agent=ddpg"], "sumrate": ["agent=sumrate"]}  # td3 / OU: same loop (measured, see docs/usage.md)
 
 
 def _cmd(out: Path, extra: list[str]) -> list[str]:

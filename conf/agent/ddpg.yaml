@@ -1,4 +1,4 @@
-# Our default (measured, see README / the closing note): the task is a contextual bandit (an action does not
+# Our default (measured, see docs/results.md): the task is a contextual bandit (an action does not
 # change the channel), so gamma = 0; the actor outputs the RIS phases only and the env computes the precoder
 # in closed form (env.phases_precoder, ZF + water-filling by default); batched envs, a bigger minibatch and
 # several updates per env step.

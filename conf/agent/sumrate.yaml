@@ -14,7 +14,7 @@ min_lr: 1.0e-5
 grad_clip: 1.0
 precoder: env           # F inside the loss = the env's phases_precoder (wmmse3 below: cheap and differentiable)
 eval_precoder: wmmse10  # F for the policy's phases at held-out evaluation (null: the training one); same phases,
-                        # a better precoder: I=1 K=4 3 m 0.887 -> 0.938 of AO at ~1 ms/ch more (README)
+                        # a better precoder: I=1 K=4 3 m 0.887 -> 0.938 of AO at ~1 ms/ch more (docs/results.md)
 env_overrides:
   action_mode: phases
   phases_precoder: wmmse3   # 3 unrolled WMMSE steps from RZF: differentiable, good at low SNR

@@ -1,5 +1,5 @@
 # @package _global_
-# Issue 12: the cost of practical RIS hardware and of imperfect CSI (not a figure of the paper).
+# Beyond the paper: the cost of practical RIS hardware and of imperfect CSI (not a figure of the paper).
 #   python -m ris_thz.figures only=[fig_hardware]
 # Panel 1: sum rate vs the RIS phase resolution b in {1, 2, 3, inf} (phase_bits=b; inf = phase_bits=0, the paper's
 #   continuous phases) for AO (exact discrete element steps), RCG (continuous ascent, then quantised), RCG + 20

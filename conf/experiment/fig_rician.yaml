@@ -24,14 +24,14 @@ figure:
   policy:                               # the DRL curves (method policy)
     distance: 10                        # the policy's own summary distance [m]; keep it in `distances` at every scale
     distance_range: null                # [lo, hi] m of its training channels; null: the figure's distance axis
-    # the learner: critic-free exact sum-rate policy on the GNN (README "Learned beamformers"); the env's
+    # the learner: critic-free exact sum-rate policy on the GNN (docs/results.md, "Learned beamformers"); the env's
     # observation / whitening are unused by the GNN (it reads the raw channels), cascaded + none keep them cheap
     overrides: [agent=sumrate, network=gnn, env.observation=cascaded, env.normalization=none]
     scales:                             # updates = episodes x episode_steps, each on num_envs fresh channels
       smoke: [num_envs=4, budget.episodes=1, budget.episode_steps=2, network.hidden=16, network.refine_steps=0, network.rate_steps=0,
               network.user_chains=0, network.select_best=false]
       quick: [num_envs=32, budget.episodes=1, budget.episode_steps=25]
-      paper: [num_envs=128, budget.episodes=3, budget.episode_steps=100]   # the README's measured recipe
+      paper: [num_envs=128, budget.episodes=3, budget.episode_steps=100]   # the measured recipe of docs/results.md
   solver_options:
     ao: {restarts: 1, max_iters: 20}
   panels:
@@ -49,7 +49,7 @@ figure:
     - label: "scenario=paper_aperture"
       overrides: [scenario=paper_aperture]
       curves: *curves
-    # issue 11: the Rician claim by regime. paper (above) is direct-link dominated; paper_calibrated puts the
+    # Rician claim by regime. paper (above) is direct-link dominated; paper_calibrated puts the
     # curves at the coverage edge (AO reference only: time budget)
     - label: "scenario=paper_calibrated"
       overrides: [scenario=paper_calibrated]

@@ -1,5 +1,5 @@
 # @package _global_
-# Beyond the paper (issue 13): wideband THz. S OFDM subcarriers across the bandwidth around 0.12 THz, every
+# Beyond the paper: wideband THz. S OFDM subcarriers across the bandwidth around 0.12 THz, every
 # phase / spreading / absorption per subcarrier; a frequency-flat RIS designed at f_c (what the paper's
 # narrowband model assumes) against the wideband AO (phases on the band rate), the true-time-delay RIS (the
 # squint-free bound of the centre design) and per-subcarrier phases (a frequency-selective RIS: the upper bound).

@@ -1,4 +1,4 @@
-# The geometry where multi-hop RIS can beat one hop and no RIS (issue 11): RIS 1 `ends_offset_m` (1 m) behind
+# The geometry where multi-hop RIS can beat one hop and no RIS: RIS 1 `ends_offset_m` (1 m) behind
 # the BS, RIS I the same distance behind the user-cluster centre, both broadside to the BS-user axis and facing
 # the link (I = 1: the RIS near the BS; I > 2: the middle RISs in between, offset like `chain`); RIS elements with
 # their physical aperture (2 lambda)^2; the direct link as in the paper (unblocked). Users within 0.5 m of the

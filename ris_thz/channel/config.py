@@ -68,7 +68,7 @@ class ScenarioConfig:
     rician_k_h: float = 1.0  # K_H (eq. sys_11), linear; .inf = pure LoS
     rician_k_g: float = 1.0  # K_g
     rician_k_w: float = 1.0  # K_w
-    # RIS element hardware (issue 12, ris_thz.channel.ris_hardware): phase_bits = b (0 = continuous phase, the
+    # RIS element hardware (ris_thz.channel.ris_hardware): phase_bits = b (0 = continuous phase, the
     # paper's model; else 2^b uniform phases), ris_amplitude = ideal (|theta| = 1) | practical (Abeywickrama et
     # al., IEEE TCOM 2020: beta(psi) = (1 - beta_min) ((sin(psi - phi) + 1) / 2)^alpha + beta_min).
     phase_bits: int = 0
@@ -84,18 +84,18 @@ class ScenarioConfig:
     wavefront: str = "spherical"  # spherical (exact per-element distances) | planar (far field)
     absorption: AbsorptionConfig = field(default_factory=AbsorptionConfig)
     dtype: str = "complex64"  # complex64 | complex128
-    # Wideband OFDM (issue 13, ris_thz.channel.wideband): S subcarriers across bandwidth_hz around frequency_hz;
+    # Wideband OFDM (ris_thz.channel.wideband): S subcarriers across bandwidth_hz around frequency_hz;
     # 1 = the narrowband model (every number as before). S > 1: channels fold the subcarriers into the batch
     # (row b * S + s), Channels.meta["subcarriers"] = S. Geometric scenarios only.
     subcarriers: int = 1
-    # True-time-delay RIS elements (issue 13): element n delays by tau_n, so its phase at f_s is the one at f_c
+    # True-time-delay RIS elements: element n delays by tau_n, so its phase at f_s is the one at f_c
     # scaled by f_s / f_c (no beam squint; ris_thz.system.true_time_delay_phases). Env / learners with
     # subcarriers > 1 and ideal hardware; false = frequency-flat phase shifters (the paper's RIS).
     ris_ttd: bool = False
     delay_spread_s: float = 0.0  # rms delay spread of the NLoS taps (exponential power delay profile), s; 0 = flat NLoS
     # Every RIS normal turned about the vertical by this angle from its ris_facing / placement direction, degrees
-    # in [-80, 80]: a tilted surface must steer (by ~2 x tilt) instead of acting as a specular mirror (issue 13:
-    # beam squint grows with the steering angle). 0 = as before.
+    # in [-80, 80]: a tilted surface must steer (by ~2 x tilt) instead of acting as a specular mirror (beam
+    # squint grows with the steering angle). 0 = as before.
     ris_tilt_deg: float = 0.0
 
 

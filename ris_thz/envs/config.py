@@ -19,7 +19,7 @@ OBSERVATIONS = ("full", "cascaded")
 LAYOUTS = ("blocks", "interleaved")
 DTYPES = ("float32", "float64")
 REWARD_BASELINES = ("none", "theta_one")
-WIDEBAND_OBSERVATIONS = ("center", "edges", "all")  # scenario.subcarriers > 1 only (issue 13)
+WIDEBAND_OBSERVATIONS = ("center", "edges", "all")  # scenario.subcarriers > 1 only
 
 
 @dataclass
@@ -82,7 +82,7 @@ class EnvConfig:
         observe_prev_action: include F^(t-1), Phi_i^(t-1) in the observation (the paper's state). With
             gamma = 0 and ``residual=false`` the reward does not depend on them, so false removes
             2MK + 2 sum N_i irrelevant inputs (a contextual bandit: state = channel only).
-        wideband_observation: which subcarriers of a wideband scenario (``subcarriers`` S > 1, issue 13) the
+        wideband_observation: which subcarriers of a wideband scenario (``subcarriers`` S > 1) the
             state shows: ``center`` -- subcarrier s_c = S // 2 (f_c itself for odd S, the first above it for even
             S), every key keeps its narrowband shape; ``edges`` -- s = 0, s_c, S - 1 (the band edges, where a
             frequency-flat RIS squints, and the centre); ``all`` -- every subcarrier. With more than one observed

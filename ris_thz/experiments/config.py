@@ -29,7 +29,7 @@ from omegaconf import MISSING
 
 from ..config import TrainConfig
 
-KINDS = ("distance", "steps", "cdf", "wideband")  # wideband: issue 13, ris_thz.experiments.wideband
+KINDS = ("distance", "steps", "cdf", "wideband")  # wideband: ris_thz.experiments.wideband
 SCALES = ("smoke", "quick", "paper")
 
 
@@ -90,7 +90,7 @@ class FigureConfig:
     scales: dict[str, list[str]] = field(default_factory=dict)  # scale -> overrides applied before the CLI's
     part: Optional[int] = None  # run only this (panel, curve) pair (flattened index): the multirun form
     notes: list[str] = field(default_factory=list)  # modelling notes copied into REPORT.md
-    # kind=wideband only (issue 13): bandwidths_ghz, subcarriers, distances, ref_distance, ref_bandwidth_ghz,
+    # kind=wideband only: bandwidths_ghz, subcarriers, distances, ref_distance, ref_bandwidth_ghz,
     # ris_elements, wideband_iters, wmmse_iters, extra_starts (ris_thz.experiments.wideband.DEFAULTS)
     wideband: dict[str, Any] = field(default_factory=dict)
 
