@@ -3,7 +3,7 @@ composed config into the one a run uses.
 
 The YAML files in ``conf/`` compose *into* these dataclasses, so a typo in an override or a value of the
 wrong type is rejected at composition time. Short top-level keys (``hop``, ``users``, ...) are the paper's
-symbols; the scenario preset interpolates them (``num_hops: ${hop}``), see README's notation table.
+symbols; the scenario preset interpolates them (``num_hops: ${hop}``), see the notation table in docs/modelling.md.
 
 * :func:`effective_config` -- composed config -> the config a training run uses (stored with its results);
 * :func:`structured_config` -- a stored config back under the schemas (checkpoints, resume);
@@ -99,7 +99,7 @@ class TrainConfig(PaperKnobs):
     distance_range: Optional[list[float]] = None  # [lo, hi] m: fresh training channels spread over the cell (heldout)
     users_range: Optional[list[int]] = None  # [lo, hi]: K drawn per update (agent=sumrate network=gnn, heldout)
     eval_schemes: list[str] = field(default_factory=lambda: ["zf_no_ris", "zf_wf", "wmmse", "method2", "align", "ao"])
-    objective: str = "ratio"  # what the app returns to a Hydra sweeper: one of OBJECTIVES (summary fields)
+    objective: str = "ratio"  # returned to a Hydra sweeper: ratio (single action / best classical) | rate | policy_plus_ao
     init: Optional[str] = None  # alias of env.init (random | method1 | method2); None keeps env.init
     resume: Optional[str] = None  # a run dir to continue
     out_dir: Optional[str] = None  # default: Hydra's run dir
@@ -386,7 +386,7 @@ def _wideband_subcarriers(c: _Checks) -> int:
 
 
 def _check_wideband_apps(c: _Checks, *, train: bool, policy_schemes: tuple[str, ...] = ()) -> bool:
-    """Issue 13: what train / evaluate support with wideband channels (``subcarriers`` S > 1); returns whether
+    """What train / evaluate support with wideband channels (``subcarriers`` S > 1); returns whether
     the config is wideband. Train: an agent in ``env.action_mode=phases`` (``agent=sumrate`` with any network,
     ``agent=ddpg`` / ``td3``) on the wideband env (:class:`ris_thz.envs.RISEnv`: random init, full observation,
     no residual, perfect CSI), evaluated beside the wideband schemes. Evaluate: the schemes of
@@ -451,7 +451,7 @@ def _check_csi(c: _Checks) -> None:
 
 
 def _check_ris_hardware_knobs(c: _Checks) -> None:
-    """``phase_bits`` (integer 0..8) and ``ris_amplitude`` (ideal | practical), issue 12."""
+    """``phase_bits`` (integer 0..8) and ``ris_amplitude`` (ideal | practical)."""
     from .channel.ris_hardware import AMPLITUDES, MAX_PHASE_BITS
 
     c.number("phase_bits", lo=0, hi=MAX_PHASE_BITS, integer=True, note="0 = continuous phase")
