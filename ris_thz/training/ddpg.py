@@ -11,12 +11,12 @@ import time
 import torch
 from tensordict import TensorDict
 from omegaconf import OmegaConf
-from torchrl.collectors import Collector
 
 from ..agents.config import DDPGConfig
 from ..agents.ddpg import make_agent
 from ..rundir import STOP  # SIGINT / SIGTERM of a CLI run: stop at the end of this step (ris_thz.training.run)
 from ..system import throughput_bps
+from .collect import StepCollector
 from .guard import check_finite, guard_state
 from .replay import REPLAY_KEYS, make_replay_buffer
 from .resume import (carrier_state, env_state, load_carrier, load_env_state, load_replay, load_rng_state,
@@ -35,10 +35,11 @@ def build_ddpg(env, cfg, device: torch.device):
                       num_envs=int(env.batch_size[0]), device=device, env=env)
 
 
-def make_collector(env, policy, *, steps: int, init_random_frames: int, device) -> Collector:
+def make_collector(env, policy, *, steps: int, init_random_frames: int) -> StepCollector:
+    """One env step of the B envs per iteration (torchrl's ``Collector`` at ``frames_per_batch=B``, its numbers
+    without its per-step bookkeeping; :mod:`ris_thz.training.collect`)."""
     B = int(env.batch_size[0])
-    return Collector(env, policy, frames_per_batch=B, total_frames=steps * B, init_random_frames=init_random_frames,
-                     device=device, auto_register_policy_transforms=False)
+    return StepCollector(env, policy, total_frames=steps * B, init_random_frames=init_random_frames)
 
 
 # ---- the loop --------------------------------------------------------------------------------------------
@@ -55,7 +56,7 @@ def train_ddpg(ctx: TrainContext) -> dict:
     random_frames = int(budget.init_random_frames)
     agent.train(False)  # acting mode before the collector's first policy call (batch norm, B = 1)
     collector = make_collector(env, agent.policy, steps=remaining,
-                               init_random_frames=max(0, random_frames - state.frames), device=ctx.device)
+                               init_random_frames=max(0, random_frames - state.frames))
     if ctx.resume_state is not None:  # continue exactly: the env, the carrier, the replay, the RNG of the stop
         restore_collection(ctx, collector, replay)
     carrier = {}  # the carrier at the end of collection (shutdown() drops it; the last checkpoint needs it)
@@ -70,8 +71,7 @@ def train_ddpg(ctx: TrainContext) -> dict:
     log_interval = int(cfg.logger.log_interval)
     exploration, schedule = agent.exploration, agent.schedule
     try:
-        for data in collector:
-            data = data.reshape(-1)
+        for data in collector:  # [B]
             nxt = data.get("next")
             state.step += 1
             state.frames += B

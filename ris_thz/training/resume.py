@@ -35,12 +35,13 @@ def load_env_state(env, state: dict) -> None:
 
 
 def carrier_state(collector) -> dict:
-    """The collector's carrier (torchrl keeps the next step's input there) as plain tensors."""
+    """The collector's carrier (the next step's input, as torchrl names it) as plain tensors."""
     return collector._carrier.to_dict()
 
 
 def load_carrier(collector, state: dict) -> None:
     carrier = collector._carrier
+    state = {k: v for k, v in state.items() if k != "collector"}  # torchrl's trajectory ids (older checkpoints)
     carrier.update(TensorDict.from_dict(state, batch_size=carrier.batch_size).to(carrier.device))
 
 
