@@ -18,7 +18,7 @@ from ..rundir import STOP  # SIGINT / SIGTERM of a CLI run: stop at the end of t
 from ..system import throughput_bps
 from .collect import StepCollector
 from .guard import check_finite, guard_state
-from .replay import REPLAY_KEYS, make_replay_buffer
+from .replay import REPLAY_KEYS, ChannelTableReplay, make_replay_buffer
 from .resume import (carrier_state, env_state, load_carrier, load_env_state, load_replay, load_rng_state,
                      replay_state)
 from .registry import AgentSpec, register_agent
@@ -70,6 +70,7 @@ def train_ddpg(ctx: TrainContext) -> dict:
     batch_size, updates = int(cfg.agent.batch_size), int(cfg.agent.updates_per_batch)
     log_interval = int(cfg.logger.log_interval)
     exploration, schedule = agent.exploration, agent.schedule
+    table = isinstance(replay, ChannelTableReplay)  # it reads only its keys (collected without grad)
     try:
         for data in collector:  # [B]
             nxt = data.get("next")
@@ -84,7 +85,7 @@ def train_ddpg(ctx: TrainContext) -> dict:
                 agent.fit_whitening(data.get("observation"))
                 state.whitened = True
             data = agent.on_collected(data)  # feasible_actions: projected actions; exact: the current channels
-            replay.extend(data.select(*REPLAY_KEYS).detach())
+            replay.extend(data if table else data.select(*REPLAY_KEYS).detach())
             if state.frames >= random_frames and len(replay) >= batch_size:
                 agent.train(True)
                 for _ in range(updates):

@@ -109,11 +109,16 @@ class ChannelTableReplay:
         small.set("obs_head", obs[:, : self.start])
         small.set(("next", "obs_head"), nxt.get("observation")[:, : self.start])
         small.set("channel_row", self.current.clone())
-        self.buffer.extend(small)
+        # the buffer's writer and sampler directly (what TensorDictReplayBuffer.extend / sample call, without
+        # their per-call locks and index bookkeeping: a visible share of a 1-env step); the same rows, the same
+        # RNG draw of the indices (tests/test_replay_table.py)
+        self.buffer._writer.extend(small)
         self.new_episode = nxt.get("done").reshape(-1).to(self.device).clone()  # after done: reset channels
 
     def sample(self) -> TensorDict:
-        s = self.buffer.sample()
+        storage = self.buffer._storage
+        index, _ = self.buffer._sampler.sample(storage, self.buffer._batch_size)
+        s = storage._storage[index]
         channels = self.table[s.get("channel_row")]
         out = s.select(*_SMALL_KEYS)
         out.set("observation", torch.cat([s.get("obs_head"), channels], -1))
