@@ -678,6 +678,23 @@ def _check_agent(c: _Checks) -> None:
     c.number("agent.policy_noise", lo=0)
     c.number("agent.noise_clip", lo=0)
     c.number("agent.policy_delay", lo=1, integer=True)
+    _check_compile(c)
+
+
+def _check_compile(c: _Checks) -> None:
+    """``agent.compile`` (a bool; DDPG's update only) and ``agent.compile_mode`` (null or a torch.compile mode)."""
+    from .agents.ddpg import COMPILE_MODES
+
+    value = c.value("agent.compile")
+    if value is not _ABSENT:
+        if not isinstance(value, bool):
+            c.fail("agent.compile", "true or false", value)
+        if value and c.value("agent.algorithm") != "ddpg":
+            c.fail("agent.compile", f"false with agent.algorithm={c.value('agent.algorithm')} (the compiled update "
+                   "is DDPG's)", value)
+    mode = c.value("agent.compile_mode")
+    if mode is not _ABSENT and mode not in COMPILE_MODES:
+        c.fail("agent.compile_mode", f"null or one of {[m for m in COMPILE_MODES if m]}", mode)
 
 
 def _check_network(c: _Checks) -> None:

@@ -27,6 +27,8 @@ exploration_annealing_frames: 200000
 grad_clip: 0.0
 reward_scale: 1.0
 eval_noise_sigma: 0.0   # noise on the actor during evaluation refinement (0 = deterministic policy)
+compile: false          # torch.compile the update's critic / actor losses (torchrl sota ddpg's compile.compile); the first updates pay the compile
+compile_mode: null      # torch.compile mode: null (default) | reduce-overhead (CUDA graphs on CUDA) | max-autotune | ...
 env_overrides:
   action_mode: phases
   phases_precoder: auto   # zf_wf when K <= M, else rzf (resolved by ris_thz.train)

@@ -155,6 +155,10 @@ class DDPGConfig(AgentBase):
     feasible_actions: bool = False  # actor output projected onto the feasible set; replay stores projected actions
     actor_gradient: str = "critic"  # critic (DPG through Q) | exact (gradient of the known sum rate, current channels)
     adam: str = "foreach"  # foreach (bit-identical to torch's CPU default single, faster) | single | fused (fastest, not bit-identical)
+    # torch.compile the update's critic and actor losses (forward + backward; DDPG's fast path only), as torchrl's
+    # sota-implementations/ddpg does with cfg.compile.compile. Off by default: the first updates pay the compile.
+    compile: bool = False
+    compile_mode: Optional[str] = None  # torch.compile mode: null (torch's default) | reduce-overhead (CUDA graphs on CUDA) | max-autotune | ...
 
 
 AgentConfig = DDPGConfig  # the default agent

@@ -29,6 +29,7 @@ from .networks import FeasibleProjection, fit_whitening, make_actor, make_critic
 
 LR_DECAY_MODES = ("per_step", "per_episode", "weight_decay", "inverse_time", "none")
 ACTOR_GRADIENTS = ("critic", "exact")
+COMPILE_MODES = (None, "default", "reduce-overhead", "max-autotune", "max-autotune-no-cudagraphs")  # torch.compile's
 
 
 def inverse_time_lr(mu0: float, decay: float, t: int, min_lr: float) -> float:
@@ -99,6 +100,7 @@ class Agent:
                                            repr=False)  # reported while the actor step is skipped
     _fast: "FastDDPG | None" = field(default=None, init=False, repr=False)  # see _fast_path
     _modules: list | None = field(default=None, init=False, repr=False)  # see train
+    compile_backend: str = field(default="inductor", repr=False)  # agent.compile's torch.compile backend (tests)
 
     def train(self, mode: bool = True) -> None:
         """Batch norm in training mode for updates, running statistics while acting (the ``training`` flag of
@@ -203,6 +205,8 @@ class Agent:
         (TD3: its own TD3Loss path)."""
         if self._fast is None and FastDDPG.supports(self.loss):
             self._fast = FastDDPG(self.loss, self.target_updater)
+            if self.cfg.compile:
+                self._fast.compile(self.cfg.compile_mode, self.compile_backend)
         return self._fast
 
     def lrs(self) -> list[float]:
@@ -273,6 +277,7 @@ class FastDDPG:
             self.targets.append(updater._targets.get(f"target_{key}" if isinstance(key, str)
                                                      else (f"target_{key[0]}", *key[1:])).data)
         self.weight = 1 - updater.eps
+        self._value_core, self._actor_core = self._loss_value, self._loss_actor  # eager; see compile()
 
     @staticmethod
     def supports(loss) -> bool:
@@ -283,27 +288,50 @@ class FastDDPG:
         return (type(loss) is DDPGLoss and plain(actor) and plain(critic)
                 and actor.out_keys[0] in critic.in_keys)
 
-    def _q(self, module, td: TensorDictBase, action: torch.Tensor | None = None) -> torch.Tensor:
-        args = [action if (action is not None and k == self.action_key) else td.get(k) for k in self.critic_in]
+    def _q(self, module, args: list, action: torch.Tensor | None = None) -> torch.Tensor:
+        """Q of ``module`` on the critic's inputs ``args`` (in ``critic_in`` order), ``action`` in the action's place."""
+        if action is not None:
+            args = [action if k == self.action_key else a for k, a in zip(self.critic_in, args)]
         return module.module(*args)
 
     def loss_value(self, batch: TensorDictBase) -> torch.Tensor:
         for twin, source in self.mode_pairs:
             twin.training = source.training
-        pred = self._q(self.critic, batch).squeeze(-1)
         nxt = batch.get("next")
+        critic_args = [batch.get(k) for k in self.critic_in]
         if self.bandit:
-            return torch.nn.functional.mse_loss(pred, nxt.get("reward").squeeze(-1).detach(), reduction="none").mean()
+            return self._value_core(critic_args, nxt.get("reward"))
+        next_critic = [None if k == self.action_key else nxt.get(k) for k in self.critic_in]
+        return self._value_core(critic_args, nxt.get("reward"), [nxt.get(k) for k in self.actor_in], next_critic,
+                                nxt.get("terminated"))
+
+    def _loss_value(self, critic_args: list, reward: torch.Tensor, next_actor: list | None = None,
+                    next_critic: list | None = None, terminated: torch.Tensor | None = None) -> torch.Tensor:
+        """The critic's loss on tensors (what :meth:`compile` compiles; the batch's keys are read outside)."""
+        pred = self._q(self.critic, critic_args).squeeze(-1)
+        if self.bandit:
+            return torch.nn.functional.mse_loss(pred, reward.squeeze(-1).detach(), reduction="none").mean()
         with torch.no_grad():  # target parameters and replayed data: no graph either way
-            next_action = self.actor_target.module(*[nxt.get(k) for k in self.actor_in])
-            next_value = self._q(self.critic_target, nxt, next_action)
-            not_terminated = (~nxt.get("terminated")).int()
-            target = (nxt.get("reward") + self.gamma * not_terminated * next_value).squeeze(-1)
+            next_action = self.actor_target.module(*next_actor)
+            next_value = self._q(self.critic_target, next_critic, next_action)
+            not_terminated = (~terminated).int()
+            target = (reward + self.gamma * not_terminated * next_value).squeeze(-1)
         return torch.nn.functional.mse_loss(pred, target, reduction="none").mean()
 
     def loss_actor(self, batch: TensorDictBase) -> torch.Tensor:
-        action = self.actor.module(*[batch.get(k) for k in self.actor_in])
-        return (-self._q(self.critic, batch, action).squeeze(-1)).mean()
+        critic_args = [None if k == self.action_key else batch.get(k) for k in self.critic_in]
+        return self._actor_core([batch.get(k) for k in self.actor_in], critic_args)
+
+    def _loss_actor(self, actor_args: list, critic_args: list) -> torch.Tensor:
+        action = self.actor.module(*actor_args)
+        return (-self._q(self.critic, critic_args, action).squeeze(-1)).mean()
+
+    def compile(self, mode: str | None = None, backend: str = "inductor") -> None:
+        """``torch.compile`` both losses (forward and, through AOTAutograd, backward; the optimiser steps and the
+        soft update stay eager), as torchrl's sota-implementations/ddpg compiles its update. Batch norm's
+        train / eval switch is a guard: one graph per mode."""
+        self._value_core = torch.compile(self._loss_value, mode=mode, backend=backend)
+        self._actor_core = torch.compile(self._loss_actor, mode=mode, backend=backend)
 
     @torch.no_grad()
     def soft_update(self) -> None:
@@ -326,6 +354,9 @@ def validate_agent_config(cfg: AgentConfig) -> None:
         (cfg.exploration_sigma_init >= 0 and cfg.exploration_sigma_end >= 0, "agent.exploration_sigma_*: must be >= 0"),
         (cfg.actor_gradient in ACTOR_GRADIENTS,
          f"agent.actor_gradient: expected one of {list(ACTOR_GRADIENTS)}, got {cfg.actor_gradient!r}"),
+        (isinstance(cfg.compile, bool), f"agent.compile: expected true or false, got {cfg.compile!r}"),
+        (cfg.compile_mode in COMPILE_MODES,
+         f"agent.compile_mode: expected one of {list(COMPILE_MODES)}, got {cfg.compile_mode!r}"),
     ]
     for ok, msg in checks:
         if not ok:
