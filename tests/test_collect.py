@@ -1,5 +1,6 @@
 """The loop's one-step collector yields what TorchRL's Collector(frames_per_batch=B) yields, bit for bit, and
-leaves the global RNG where it leaves it (random frames, the exploration noise, resets at episode ends)."""
+leaves the global RNG where it leaves it (random frames, the exploration noise, resets at episode ends), with
+the agent's unwrapped acting (:meth:`ris_thz.agents.ddpg.Agent.act`) against its TensorDictSequential policy."""
 
 from __future__ import annotations
 
@@ -43,7 +44,7 @@ def test_step_collector_equals_torchrl_collector(num_envs, exploration):
     start_env, start_rng = env_state(env), torch.get_rng_state()
     start_noise = {k: v.clone() for k, v in agent.exploration.state_dict().items()}
 
-    ours = StepCollector(env, agent.policy, total_frames=100 * num_envs, init_random_frames=random_frames)
+    ours = StepCollector(env, agent.act, total_frames=100 * num_envs, init_random_frames=random_frames)
     a = _collect(ours, steps)
     ours.shutdown()
     rng_a, carrier_a = torch.get_rng_state(), ours._carrier
@@ -63,6 +64,7 @@ def test_step_collector_equals_torchrl_collector(num_envs, exploration):
         for key in x.keys(True, True):
             assert torch.equal(x.get(key), y.get(key)), (t, key)
     assert torch.equal(rng_a, rng_b)
+    assert agent._act_plain == (exploration == "gaussian")  # OU: the policy itself
     for key in carrier_b.keys(True, True):
         assert torch.equal(carrier_a.get(key), carrier_b.get(key)), key
 

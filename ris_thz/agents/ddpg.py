@@ -19,6 +19,7 @@ import torch
 from tensordict import TensorDict, TensorDictBase
 from tensordict.nn import TensorDictModule, TensorDictSequential
 from torchrl.data import Bounded
+from torchrl.envs.utils import ExplorationType, exploration_type
 from torchrl.modules import AdditiveGaussianModule, OrnsteinUhlenbeckProcessModule
 from torchrl.objectives import DDPGLoss, SoftUpdate
 
@@ -100,6 +101,7 @@ class Agent:
                                            repr=False)  # reported while the actor step is skipped
     _fast: "FastDDPG | None" = field(default=None, init=False, repr=False)  # see _fast_path
     _modules: list | None = field(default=None, init=False, repr=False)  # see train
+    _act_plain: bool | None = field(default=None, init=False, repr=False)  # see act
     compile_backend: str = field(default="inductor", repr=False)  # agent.compile's torch.compile backend (tests)
 
     def train(self, mode: bool = True) -> None:
@@ -115,6 +117,21 @@ class Agent:
             return
         for m in self._modules:
             m.training = mode
+
+    def act(self, tensordict: TensorDictBase) -> TensorDictBase:
+        """``policy(tensordict)`` (the actor's action plus the exploration noise, written into ``tensordict``)
+        without the TensorDictSequential / TensorDictModule wrapping: for Gaussian noise the same calls on the
+        same tensors (the actor's network, then the noise module's own ``_add_noise``: the same draw and the same
+        clipping), at one env about a tenth of a step less; any other policy runs as it is."""
+        if self._act_plain is None:
+            self._act_plain = _plain_acting(self.policy, self.actor, self.exploration)
+        if not self._act_plain:
+            return self.policy(tensordict)
+        action = self.actor.module(*[tensordict.get(k) for k in self.actor.in_keys])
+        if exploration_type() in (ExplorationType.RANDOM, None):  # the module's own condition
+            action = self.exploration._add_noise(action)
+        tensordict.set(self.actor.out_keys[0], action)
+        return tensordict
 
     def fit_whitening(self, observation: torch.Tensor) -> None:
         """Fit the input whitening of actor and critic on the first collected observations."""
@@ -336,6 +353,17 @@ class FastDDPG:
     @torch.no_grad()
     def soft_update(self) -> None:
         torch._foreach_lerp_(self.targets, self.sources, self.weight)
+
+
+def _plain_acting(policy, actor, exploration) -> bool:
+    """Whether ``policy`` is exactly TensorDictSequential(actor, AdditiveGaussianModule) over a one-output actor
+    without hooks, with the noise written back to the actor's output key (what :meth:`Agent.act` replays)."""
+    modules = list(getattr(policy, "module", []))
+    return (type(policy) is TensorDictSequential and len(modules) == 2 and modules[0] is actor
+            and modules[1] is exploration and type(exploration) is AdditiveGaussianModule
+            and type(actor) is TensorDictModule and len(actor.out_keys) == 1
+            and exploration.action_key == actor.out_keys[0] and not actor._forward_hooks
+            and not actor._forward_pre_hooks and not policy._forward_hooks and not policy._forward_pre_hooks)
 
 
 def _trainable(params) -> list[torch.Tensor]:

@@ -55,7 +55,7 @@ def train_ddpg(ctx: TrainContext) -> dict:
     replay = make_replay_buffer(cfg, env, ctx.device)
     random_frames = int(budget.init_random_frames)
     agent.train(False)  # acting mode before the collector's first policy call (batch norm, B = 1)
-    collector = make_collector(env, agent.policy, steps=remaining,
+    collector = make_collector(env, getattr(agent, "act", agent.policy), steps=remaining,
                                init_random_frames=max(0, random_frames - state.frames))
     if ctx.resume_state is not None:  # continue exactly: the env, the carrier, the replay, the RNG of the stop
         restore_collection(ctx, collector, replay)
