@@ -34,9 +34,11 @@ def _batches(n: int, device: str = "cpu") -> list[TensorDict]:
                  "terminated": torch.rand(W, 1, generator=g) < 0.3}}, [W]).to(device) for _ in range(n)]
 
 
-def _compare(cfg: AgentConfig, backend: str, device: str = "cpu", updates: int = 4) -> float:
+def _compare(cfg: AgentConfig, backend: str, device: str = "cpu", updates: int = 4,
+             budget_s: float | None = None) -> float:
     """Eager and compiled agents through the same updates (train mode, then one eval-mode update: batch norm's
-    other graph); returns the seconds of the compiled agent's first update (the compile)."""
+    other graph); returns the seconds of the compiled agent's first update (the compile), skipping the test when
+    that exceeds ``budget_s``."""
     eager = _agent(replace(cfg, compile=False), backend, device)
     compiled = _agent(replace(cfg, compile=True), backend, device)
     first = None
@@ -46,7 +48,10 @@ def _compare(cfg: AgentConfig, backend: str, device: str = "cpu", updates: int =
         a = eager.update(batch.clone())
         t0 = time.perf_counter()
         b = compiled.update(batch.clone())
-        first = time.perf_counter() - t0 if first is None else first
+        if first is None:
+            first = time.perf_counter() - t0
+            if budget_s is not None and first > budget_s:
+                pytest.skip(f"inductor's first compile took {first:.0f} s > {budget_s:.0f} s on this machine")
         for key in a:
             torch.testing.assert_close(b[key], a[key], rtol=1e-5, atol=1e-6, equal_nan=True)
     sa, sb = eager.state_dict()["loss"], compiled.state_dict()["loss"]
@@ -64,22 +69,16 @@ def test_compiled_update_graph_equals_eager(gamma):
     _compare(AgentConfig(gamma=gamma, batch_size=W), "aot_eager")
 
 
+@pytest.mark.slow
 def test_compiled_update_inductor_equals_eager():
-    """The default inductor backend, as ``agent.compile=true`` runs it (CPU code generation needs a C++ compiler)."""
+    """The default inductor backend, as ``agent.compile=true`` runs it (CPU code generation needs a C++ compiler;
+    a first compile slower than the budget -- a cold cache on a busy machine -- skips: not a failure of the path)."""
     if not any(shutil.which(cc) for cc in ("g++", "c++", "clang++")):
         pytest.skip("torch.compile's inductor needs a C++ compiler on the CPU; none on PATH")
-    cfg = AgentConfig(gamma=0.99, batch_size=W)
-    eager, compiled = _agent(cfg, "inductor"), _agent(replace(cfg, compile=True), "inductor")
-    batch = _batches(1)[0]
-    t0 = time.perf_counter()
-    compiled.update(batch.clone())  # the first compile: too slow here -> skip (not a failure of the path)
-    seconds = time.perf_counter() - t0
-    if seconds > COMPILE_BUDGET_S:
-        pytest.skip(f"inductor's first compile took {seconds:.0f} s > {COMPILE_BUDGET_S:.0f} s on this machine")
-    del eager, compiled
-    _compare(cfg, "inductor")
+    _compare(AgentConfig(gamma=0.99, batch_size=W), "inductor", budget_s=COMPILE_BUDGET_S)
 
 
+@pytest.mark.cuda
 @pytest.mark.skipif(not torch.cuda.is_available(), reason="CUDA only: compile_mode=reduce-overhead's CUDA graphs")
 def test_compiled_update_cuda_graphs_equal_eager():
     _compare(AgentConfig(gamma=0.99, batch_size=W, compile_mode="reduce-overhead"), "inductor", device="cuda")
