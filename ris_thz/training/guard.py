@@ -49,16 +49,25 @@ def _optimizers_cached(guard: dict, learner) -> list[tuple[str, torch.optim.Opti
     return entries
 
 
-def _probe(tensors: list[torch.Tensor], device) -> torch.Tensor:
-    """A cheap finiteness probe of ``tensors`` (one fused kernel): the largest per-tensor L2 norm, non-finite when
-    an entry is NaN / inf -- or when a norm overflows float32 (:func:`_all_finite` then decides)."""
-    if not tensors:
-        return torch.zeros((), dtype=torch.float64, device=device)
-    tensors = [t.detach() for t in tensors]
-    norms = torch._foreach_norm(tensors) if hasattr(torch, "_foreach_norm") else [t.norm() for t in tensors]
-    if len({(n.dtype, n.device) for n in norms}) == 1:  # one stack, one max, one cast (the same number)
-        return torch.stack(norms).max().to(device, torch.float64)
-    return torch.stack([n.to(device, torch.float64) for n in norms]).max()
+def _host_numbers(losses: list[torch.Tensor], probed: dict[str, list[torch.Tensor]], device) -> list[float]:
+    """The losses' values, then per probed group the largest L2 norm of its tensors (non-finite iff one is), with
+    one host sync: one fused norm over every probed tensor and one stack (at one env the separate probes, casts
+    and stacks per step were a visible share of the step)."""
+    groups = [[t.detach() for t in tensors] for tensors in probed.values()]
+    flat = [t for g in groups for t in g]
+    norms = list(torch._foreach_norm(flat)) if flat and hasattr(torch, "_foreach_norm") else [t.norm() for t in flat]
+    parts = [*losses, *norms]
+    if parts and len({(t.dtype, t.device) for t in parts}) == 1:
+        numbers = torch.stack(parts).tolist()
+    else:
+        numbers = torch.stack([t.to(device, torch.float64) for t in parts]).tolist() if parts else []
+    out, i = numbers[: len(losses)], len(losses)
+    for g in groups:
+        chunk = numbers[i: i + len(g)]
+        i += len(g)
+        bad = [v for v in chunk if not math.isfinite(v)]  # max() of a chunk with a NaN depends on the order
+        out.append(bad[0] if bad else max(chunk, default=0.0))
+    return out
 
 
 def _all_finite(tensors: list[torch.Tensor]) -> bool:
@@ -79,29 +88,32 @@ def check_finite(ctx: TrainContext, *, reward: float | None = None, losses: dict
     guard, learner, device = guard_state(ctx), ctx.learner, ctx.device
     names: list[str] = []
     values: list[torch.Tensor] = []
+    known: dict[str, float] = {}  # python numbers: no tensor, no sync
     if reward is not None:
-        names.append("reward")
-        values.append(torch.as_tensor(float(reward), dtype=torch.float64, device=device))
+        known["reward"] = float(reward)
     optimizers, probed = _optimizers_cached(guard, learner), {}
     updated = learner.num_updates != guard["updates"]
     guard["updates"] = learner.num_updates
+    loss_names = []
     if updated:
         for name, value in (losses or {}).items():
-            names.append(name)
-            values.append(torch.as_tensor(value).detach().reshape(-1)[0].to(device, torch.float64))
+            if isinstance(value, torch.Tensor):
+                loss_names.append(name)
+                values.append(value.detach().reshape(-1)[0])
+            else:
+                known[name] = float(value)
     for label, opt, params in optimizers:
         if updated:
             probed[f"{label} gradient"] = [p.grad for p in params if p.grad is not None]
         if parameters:
             probed[f"{label} parameters"] = params
-    for name, tensors in probed.items():
-        names.append(name)
-        values.append(_probe(tensors, device))
-    if not names:
-        return
-    numbers = torch.stack(values).tolist()  # the one host sync
+    numbers = dict(known)
+    if values or probed:
+        numbers.update(zip(loss_names + list(probed), _host_numbers(values, probed, device)))  # the one host sync
+    names = ([n for n in ("reward",) if n in known] + [n for n in (losses or {}) if n in numbers]
+             + list(probed))  # the order of the report: reward, losses, gradients, parameters
     bad = []
-    for name, value in zip(names, numbers):
+    for name, value in ((n, numbers[n]) for n in names):
         if math.isfinite(value) or (name in probed and _all_finite(probed[name])):  # finite, or a norm overflow
             if name in (losses or {}):
                 guard["finite_losses"].add(name)
