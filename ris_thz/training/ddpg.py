@@ -204,4 +204,4 @@ def progress_bar(enabled: bool, total: int, initial: int, label: str):
 
 
 register_agent(AgentSpec("ddpg", DDPGConfig, build=build_ddpg, train=train_ddpg,
-                         description="DDPG (paper Algorithm 1): actor-critic, replay buffer, TorchRL collector"))
+                         description="DDPG (paper Algorithm 1): actor-critic, replay buffer, one-step collector"))
