@@ -19,6 +19,7 @@ import torch
 from tensordict import TensorDict, TensorDictBase
 from tensordict.nn import TensorDictModule, TensorDictSequential
 from torchrl.data import Bounded
+from torchrl.envs.utils import ExplorationType, exploration_type
 from torchrl.modules import AdditiveGaussianModule, OrnsteinUhlenbeckProcessModule
 from torchrl.objectives import DDPGLoss, SoftUpdate
 
@@ -29,6 +30,7 @@ from .networks import FeasibleProjection, fit_whitening, make_actor, make_critic
 
 LR_DECAY_MODES = ("per_step", "per_episode", "weight_decay", "inverse_time", "none")
 ACTOR_GRADIENTS = ("critic", "exact")
+COMPILE_MODES = (None, "default", "reduce-overhead", "max-autotune", "max-autotune-no-cudagraphs")  # torch.compile's
 
 
 def inverse_time_lr(mu0: float, decay: float, t: int, min_lr: float) -> float:
@@ -99,6 +101,8 @@ class Agent:
                                            repr=False)  # reported while the actor step is skipped
     _fast: "FastDDPG | None" = field(default=None, init=False, repr=False)  # see _fast_path
     _modules: list | None = field(default=None, init=False, repr=False)  # see train
+    _act_plain: bool | None = field(default=None, init=False, repr=False)  # see act
+    compile_backend: str = field(default="inductor", repr=False)  # agent.compile's torch.compile backend (tests)
 
     def train(self, mode: bool = True) -> None:
         """Batch norm in training mode for updates, running statistics while acting (the ``training`` flag of
@@ -113,6 +117,21 @@ class Agent:
             return
         for m in self._modules:
             m.training = mode
+
+    def act(self, tensordict: TensorDictBase) -> TensorDictBase:
+        """``policy(tensordict)`` (the actor's action plus the exploration noise, written into ``tensordict``)
+        without the TensorDictSequential / TensorDictModule wrapping: for Gaussian noise the same calls on the
+        same tensors (the actor's network, then the noise module's own ``_add_noise``: the same draw and the same
+        clipping), at one env about a tenth of a step less; any other policy runs as it is."""
+        if self._act_plain is None:
+            self._act_plain = _plain_acting(self.policy, self.actor, self.exploration)
+        if not self._act_plain:
+            return self.policy(tensordict)
+        action = self.actor.module(*[tensordict.get(k) for k in self.actor.in_keys])
+        if exploration_type() in (ExplorationType.RANDOM, None):  # the module's own condition
+            action = self.exploration._add_noise(action)
+        tensordict.set(self.actor.out_keys[0], action)
+        return tensordict
 
     def fit_whitening(self, observation: torch.Tensor) -> None:
         """Fit the input whitening of actor and critic on the first collected observations."""
@@ -203,6 +222,8 @@ class Agent:
         (TD3: its own TD3Loss path)."""
         if self._fast is None and FastDDPG.supports(self.loss):
             self._fast = FastDDPG(self.loss, self.target_updater)
+            if self.cfg.compile:
+                self._fast.compile(self.cfg.compile_mode, self.compile_backend)
         return self._fast
 
     def lrs(self) -> list[float]:
@@ -273,6 +294,7 @@ class FastDDPG:
             self.targets.append(updater._targets.get(f"target_{key}" if isinstance(key, str)
                                                      else (f"target_{key[0]}", *key[1:])).data)
         self.weight = 1 - updater.eps
+        self._value_core, self._actor_core = self._loss_value, self._loss_actor  # eager; see compile()
 
     @staticmethod
     def supports(loss) -> bool:
@@ -283,31 +305,65 @@ class FastDDPG:
         return (type(loss) is DDPGLoss and plain(actor) and plain(critic)
                 and actor.out_keys[0] in critic.in_keys)
 
-    def _q(self, module, td: TensorDictBase, action: torch.Tensor | None = None) -> torch.Tensor:
-        args = [action if (action is not None and k == self.action_key) else td.get(k) for k in self.critic_in]
+    def _q(self, module, args: list, action: torch.Tensor | None = None) -> torch.Tensor:
+        """Q of ``module`` on the critic's inputs ``args`` (in ``critic_in`` order), ``action`` in the action's place."""
+        if action is not None:
+            args = [action if k == self.action_key else a for k, a in zip(self.critic_in, args)]
         return module.module(*args)
 
     def loss_value(self, batch: TensorDictBase) -> torch.Tensor:
         for twin, source in self.mode_pairs:
             twin.training = source.training
-        pred = self._q(self.critic, batch).squeeze(-1)
         nxt = batch.get("next")
+        critic_args = [batch.get(k) for k in self.critic_in]
         if self.bandit:
-            return torch.nn.functional.mse_loss(pred, nxt.get("reward").squeeze(-1).detach(), reduction="none").mean()
+            return self._value_core(critic_args, nxt.get("reward"))
+        next_critic = [None if k == self.action_key else nxt.get(k) for k in self.critic_in]
+        return self._value_core(critic_args, nxt.get("reward"), [nxt.get(k) for k in self.actor_in], next_critic,
+                                nxt.get("terminated"))
+
+    def _loss_value(self, critic_args: list, reward: torch.Tensor, next_actor: list | None = None,
+                    next_critic: list | None = None, terminated: torch.Tensor | None = None) -> torch.Tensor:
+        """The critic's loss on tensors (what :meth:`compile` compiles; the batch's keys are read outside)."""
+        pred = self._q(self.critic, critic_args).squeeze(-1)
+        if self.bandit:
+            return torch.nn.functional.mse_loss(pred, reward.squeeze(-1).detach(), reduction="none").mean()
         with torch.no_grad():  # target parameters and replayed data: no graph either way
-            next_action = self.actor_target.module(*[nxt.get(k) for k in self.actor_in])
-            next_value = self._q(self.critic_target, nxt, next_action)
-            not_terminated = (~nxt.get("terminated")).int()
-            target = (nxt.get("reward") + self.gamma * not_terminated * next_value).squeeze(-1)
+            next_action = self.actor_target.module(*next_actor)
+            next_value = self._q(self.critic_target, next_critic, next_action)
+            not_terminated = (~terminated).int()
+            target = (reward + self.gamma * not_terminated * next_value).squeeze(-1)
         return torch.nn.functional.mse_loss(pred, target, reduction="none").mean()
 
     def loss_actor(self, batch: TensorDictBase) -> torch.Tensor:
-        action = self.actor.module(*[batch.get(k) for k in self.actor_in])
-        return (-self._q(self.critic, batch, action).squeeze(-1)).mean()
+        critic_args = [None if k == self.action_key else batch.get(k) for k in self.critic_in]
+        return self._actor_core([batch.get(k) for k in self.actor_in], critic_args)
+
+    def _loss_actor(self, actor_args: list, critic_args: list) -> torch.Tensor:
+        action = self.actor.module(*actor_args)
+        return (-self._q(self.critic, critic_args, action).squeeze(-1)).mean()
+
+    def compile(self, mode: str | None = None, backend: str = "inductor") -> None:
+        """``torch.compile`` both losses (forward and, through AOTAutograd, backward; the optimiser steps and the
+        soft update stay eager), as torchrl's sota-implementations/ddpg compiles its update. Batch norm's
+        train / eval switch is a guard: one graph per mode."""
+        self._value_core = torch.compile(self._loss_value, mode=mode, backend=backend)
+        self._actor_core = torch.compile(self._loss_actor, mode=mode, backend=backend)
 
     @torch.no_grad()
     def soft_update(self) -> None:
         torch._foreach_lerp_(self.targets, self.sources, self.weight)
+
+
+def _plain_acting(policy, actor, exploration) -> bool:
+    """Whether ``policy`` is exactly TensorDictSequential(actor, AdditiveGaussianModule) over a one-output actor
+    without hooks, with the noise written back to the actor's output key (what :meth:`Agent.act` replays)."""
+    modules = list(getattr(policy, "module", []))
+    return (type(policy) is TensorDictSequential and len(modules) == 2 and modules[0] is actor
+            and modules[1] is exploration and type(exploration) is AdditiveGaussianModule
+            and type(actor) is TensorDictModule and len(actor.out_keys) == 1
+            and exploration.action_key == actor.out_keys[0] and not actor._forward_hooks
+            and not actor._forward_pre_hooks and not policy._forward_hooks and not policy._forward_pre_hooks)
 
 
 def _trainable(params) -> list[torch.Tensor]:
@@ -326,6 +382,9 @@ def validate_agent_config(cfg: AgentConfig) -> None:
         (cfg.exploration_sigma_init >= 0 and cfg.exploration_sigma_end >= 0, "agent.exploration_sigma_*: must be >= 0"),
         (cfg.actor_gradient in ACTOR_GRADIENTS,
          f"agent.actor_gradient: expected one of {list(ACTOR_GRADIENTS)}, got {cfg.actor_gradient!r}"),
+        (isinstance(cfg.compile, bool), f"agent.compile: expected true or false, got {cfg.compile!r}"),
+        (cfg.compile_mode in COMPILE_MODES,
+         f"agent.compile_mode: expected one of {list(COMPILE_MODES)}, got {cfg.compile_mode!r}"),
     ]
     for ok, msg in checks:
         if not ok:
