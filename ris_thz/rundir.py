@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import contextlib
 import functools
+import importlib.metadata
 import json
 import os
 import platform
@@ -80,14 +81,30 @@ def git_commit() -> str:
         return "unknown"
 
 
+# the installed distribution of a module whose name differs from it (for importlib.metadata)
+_DISTRIBUTIONS = {"hydra": "hydra-core"}
+
+
+def module_version(name: str) -> str:
+    """``<name>.__version__``; a module not imported yet is not imported for it (wandb takes seconds): its
+    installed distribution's version is read instead (the same string), the import only where there is none."""
+    module = sys.modules.get(name)
+    if module is None:
+        try:
+            return importlib.metadata.version(_DISTRIBUTIONS.get(name, name))
+        except importlib.metadata.PackageNotFoundError:
+            pass
+        try:
+            module = __import__(name)
+        except ImportError:
+            return "not installed"
+    return getattr(module, "__version__", "unknown")
+
+
 def versions() -> dict[str, str]:
     out = {"python": sys.version.split()[0], "platform": platform.platform()}
     for name in ("torch", "torchrl", "tensordict", "hydra", "omegaconf", "numpy", "wandb"):
-        try:
-            module = __import__(name)
-            out[name] = getattr(module, "__version__", "unknown")
-        except ImportError:
-            out[name] = "not installed"
+        out[name] = module_version(name)
     from . import __version__
 
     out["ris_thz"] = __version__
