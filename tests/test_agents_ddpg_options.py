@@ -11,6 +11,7 @@ from hydra import compose, initialize_config_dir
 from tensordict import TensorDict
 from torch import nn
 
+from hydra_cache import compose_cached
 from ris_thz.agents.config import AgentConfig, NetworkConfig
 from ris_thz.agents.ddpg import LRSchedule, make_agent
 from ris_thz.agents.exact import feasible_sum_rate
@@ -29,8 +30,7 @@ B = 16
 
 
 def _cfg(*overrides):
-    with initialize_config_dir(config_dir=CONF_DIR, version_base=None):
-        return effective_config(compose("train", overrides=[*SMALL, *overrides]))
+    return effective_config(compose_cached("train", [*SMALL, *overrides]))
 
 
 def _env_and_agent(*overrides, seed=0):

@@ -11,6 +11,7 @@ from hydra import compose, initialize_config_dir
 from omegaconf import open_dict
 
 from envcfg import env_cfg
+from hydra_cache import compose_cached
 from ris_thz.beamforming import solve
 from ris_thz.channel import Channels, make_generator, sample_channels
 from ris_thz.channel.config import ScenarioConfig
@@ -146,8 +147,7 @@ def test_bad_csi_settings_name_the_key():
 
 
 def compose_app(app: str, overrides):
-    with initialize_config_dir(config_dir=CONF_DIR, version_base=None):
-        return compose(app, overrides=list(overrides))
+    return compose_cached(app, overrides)
 
 
 def test_config_short_key_reaches_csi_and_is_validated():

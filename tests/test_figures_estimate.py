@@ -11,22 +11,6 @@ from ris_thz.experiments import estimate as E
 from ris_thz.experiments import runner
 
 
-@pytest.fixture(autouse=True)
-def cached_compose(monkeypatch):
-    """Hydra composition dominates these tests: compose each override list once (a copy per call)."""
-    import copy
-
-    cache, compose = {}, runner.compose
-
-    def cached(overrides):
-        key = tuple(overrides)
-        if key not in cache:
-            cache[key] = compose(overrides)
-        return copy.deepcopy(cache[key])
-
-    monkeypatch.setattr(runner, "compose", cached)
-
-
 def _by_kind(parts, kind):
     return [w for p in parts for w in p.work if w.kind == kind]
 

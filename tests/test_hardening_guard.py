@@ -9,6 +9,7 @@ import pytest
 import torch
 from hydra import compose, initialize_config_dir
 
+from hydra_cache import compose_cached
 from ris_thz.checkpoint import CHECKPOINT_NAME
 from ris_thz.config import CONF_DIR
 from ris_thz.training import run
@@ -26,8 +27,7 @@ DDPG = ["agent=ddpg", *MLP, "agent.batch_size=4"]  # explicit: the default agent
 
 
 def _cfg(*overrides):
-    with initialize_config_dir(config_dir=CONF_DIR, version_base=None):
-        return compose("train", overrides=[*TINY, *overrides])
+    return compose_cached("train", [*TINY, *overrides])
 
 
 def _assert_failed_at(run_dir, step, quantity, kept_step):

@@ -9,6 +9,7 @@ import pytest
 import torch
 from hydra import compose, initialize_config_dir
 
+from hydra_cache import compose_cached
 from ris_thz.beamforming import solve
 from ris_thz.channel import (ScenarioConfig, as_scenario_config, complex_normal, make_generator, sample_channels,
                              tx_power_w, validate_scenario)
@@ -23,8 +24,7 @@ SIZES = dict(kind="iid", num_hops=1, users=4, antennas=4, ris_elements=4)
 
 
 def _compose(config: str, *overrides: str):
-    with initialize_config_dir(config_dir=CONF_DIR, version_base=None):
-        return compose(config, overrides=["+experiment=huang2020", *overrides])
+    return compose_cached(config, ["+experiment=huang2020", *overrides])
 
 
 # ---- the scenario option ---------------------------------------------------------------------------------

@@ -8,14 +8,14 @@ from hydra import compose, initialize_config_dir
 from tensordict import TensorDict
 from torchrl.data import LazyTensorStorage, TensorDictReplayBuffer
 
+from hydra_cache import compose_cached
 from ris_thz.config import CONF_DIR, effective_config
 from ris_thz.envs import make_env
 from ris_thz.training.replay import REPLAY_KEYS, ChannelTableReplay, channel_table_layout, make_replay_buffer
 
 
 def _cfg(*overrides):
-    with initialize_config_dir(config_dir=CONF_DIR, version_base=None):
-        return effective_config(compose("train", overrides=["agent=ddpg", "budget=smoke", "num_envs=3", *overrides]))
+    return effective_config(compose_cached("train", ["agent=ddpg", "budget=smoke", "num_envs=3", *overrides]))
 
 
 def _rollout(env, steps: int, seed: int = 0):

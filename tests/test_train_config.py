@@ -7,11 +7,14 @@ from hydra import compose, initialize_config_dir
 from hydra.errors import ConfigCompositionException
 from omegaconf import OmegaConf
 
+from hydra_cache import compose_cached
 from ris_thz.config import CONF_DIR
 from ris_thz.config import effective_config
 
 
 def _compose(overrides=(), hydra_cfg=False):
+    if not hydra_cfg:  # (the Hydra node holds the working directory: composed afresh)
+        return compose_cached("train", overrides)
     with initialize_config_dir(config_dir=CONF_DIR, version_base=None):
         return compose("train", overrides=list(overrides), return_hydra_config=hydra_cfg)
 

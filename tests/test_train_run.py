@@ -11,6 +11,7 @@ import pytest
 import torch
 from hydra import compose, initialize_config_dir
 
+from hydra_cache import compose_cached
 from ris_thz.config import CONF_DIR
 from ris_thz.config import effective_config, resolve_device
 from ris_thz.evaluation import heldout_set as heldout_channels
@@ -24,8 +25,7 @@ TINY = [
 
 
 def _cfg(*overrides):
-    with initialize_config_dir(config_dir=CONF_DIR, version_base=None):
-        return compose("train", overrides=[*TINY, *overrides])
+    return compose_cached("train", [*TINY, *overrides])
 
 
 def _rows(path):

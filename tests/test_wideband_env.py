@@ -10,6 +10,7 @@ import torch
 from envcfg import env_cfg
 from hydra import compose, initialize_config_dir
 
+from hydra_cache import compose_cached
 from ris_thz.agents.exact import sumrate_step
 from ris_thz.agents.gnn import make_gnn_actor
 from ris_thz.beamforming.wideband import band_phases, band_rate
@@ -207,8 +208,7 @@ def test_wideband_schemes_and_random_search():
 
 
 def _compose(name: str, overrides):
-    with initialize_config_dir(config_dir=CONF_DIR, version_base=None):
-        return compose(name, overrides=list(overrides))
+    return compose_cached(name, overrides)
 
 
 def test_train_and_evaluate_configs_accept_wideband_and_refuse_the_rest(caplog):
