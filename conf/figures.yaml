@@ -44,7 +44,8 @@ scale_overrides:
   smoke: ["network.actor_hidden=[32,32]", "network.critic_hidden=[32,32]", env.norm_samples=32,
           budget.episodes=1, budget.episode_steps=12, budget.init_random_frames=16]
   quick: ["network.actor_hidden=[64,64]", "network.critic_hidden=[64,64]", env.norm_samples=64,
-          budget.episodes=1, budget.episode_steps=40, budget.init_random_frames=160]
+          budget.episodes=1, budget.episode_steps=40, budget.init_random_frames=160,
+          "++figure.solver_options.ao.patience=3"]  # AO stops after 3 flat iterations (3.5x faster, -0.4 %; paper: the converged 10)
   paper: []
 
 logger:

@@ -22,7 +22,7 @@ figure:
   threshold_gbps: 1.0
   solver_options:
     ao: {restarts: 2}
-    per_subcarrier: {restarts: 2}   # the bound's AO on every subcarrier row
+    per_subcarrier: {restarts: 2, patience: 3}   # the bound's AO on every subcarrier row (paper scale: converged)
   wideband:
     bandwidths_ghz: [1.0, 3.0, 6.0, 12.0, 24.0]
     subcarriers: 8
@@ -71,7 +71,8 @@ figure:
             figure.wideband.wideband_iters=3, figure.wideband.wmmse_iters=10]
     paper: [figure.num_channels=32, figure.wideband.subcarriers=16, figure.wideband.wideband_iters=30,
             "figure.wideband.extra_starts=[4,12]",
-            "figure.solver_options.ao.restarts=8", "figure.solver_options.per_subcarrier.restarts=4"]
+            "figure.solver_options.ao.restarts=8", "figure.solver_options.per_subcarrier.restarts=4",
+            "figure.solver_options.per_subcarrier.patience=10"]
 
 hydra:
   sweeper:
