@@ -20,8 +20,9 @@ $(VENV)/.installed: pyproject.toml constraints-cpu.txt
 
 install: $(VENV)/.installed  ## create .venv with the CPU torch pin
 
-test: $(VENV)/.installed  ## run the test suite (wandb disabled)
-	WANDB_MODE=disabled $(PY) -m pytest tests
+TEST_JOBS ?= auto  # pytest-xdist workers (auto = one per core); TEST_JOBS=0 runs every test in one process
+test: $(VENV)/.installed  ## run the test suite (wandb disabled), one worker per core, a test file per worker
+	WANDB_MODE=disabled $(PY) -m pytest -n $(TEST_JOBS) --dist loadfile tests
 
 docs: $(VENV)/.installed  ## regenerate docs/configuration.md and the apps' --help from the config schemas
 	$(PY) tools/gen_config_docs.py

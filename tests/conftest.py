@@ -2,7 +2,17 @@
 
 from __future__ import annotations
 
+import os
+
 import pytest
+
+if os.environ.get("PYTEST_XDIST_WORKER"):
+    # one torch thread per worker (and per subprocess a test starts): two workers with two threads each on two
+    # cores oversubscribe them, and MKL's small LAPACK calls then spend their time synchronising (docs/speed.md)
+    os.environ["OMP_NUM_THREADS"] = os.environ["MKL_NUM_THREADS"] = "1"
+    import torch
+
+    torch.set_num_threads(1)
 
 from hydra_cache import figures_compose
 
