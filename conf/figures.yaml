@@ -1,4 +1,4 @@
-# python -m ris_thz.figures [only=[fig_lr,fig_power]] [scale=quick|paper|smoke] [replot=DIR] [estimate=true|counts]
+# python -m ris_thz.figures [only=[fig_lr,fig_power]] [scale=quick|paper|smoke] [replot=DIR] [estimate=true|counts] [jobs=N]
 #        [train overrides]
 # The paper's six figures (PNG + CSV + resolved configs + REPORT.md) into runs/figures/<date>/.
 # One figure = +experiment=<name> (conf/experiment/fig_*.yaml) on top of this file; schema:
@@ -36,6 +36,7 @@ scale: quick
 replot: null
 out_dir: null     # default runs/figures/<date>
 scenario_plots: true
+jobs: 0            # worker processes, one figure each (one torch thread each); 1 = one after another here; 0 = one per core
 estimate: false    # true: the wall-time estimate of this run (measured unit costs), nothing run; counts: work counts only
 # Applied to every figure before its own figure.scales entry and the command line (which win).
 # quick: small actor/critic (64x64) and short runs so that all six figures fit in ~10 min on 2 CPU cores;
@@ -56,7 +57,7 @@ hydra:
     chdir: false
     config:
       override_dirname:
-        exclude_keys: [out_dir, device, only, replot, estimate]
+        exclude_keys: [out_dir, device, only, replot, estimate, jobs]
   run:
     dir: runs/figures/${now:%Y-%m-%d}
   sweep:

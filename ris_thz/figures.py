@@ -2,6 +2,7 @@
 
     python -m ris_thz.figures                                   # all six at scale=quick -> runs/figures/<date>/
     python -m ris_thz.figures only=[fig_lr,fig_power]           # a selection
+    python -m ris_thz.figures jobs=1                            # one figure after another in this process
     python -m ris_thz.figures scale=paper                       # the paper's budgets (cluster: see below)
     python -m ris_thz.figures only=[fig_comparison] scenario=paper_aperture    # any train/scenario override
     python -m ris_thz.figures replot=runs/figures/2026-01-01    # PNGs + REPORT.md from the CSVs, no solving
@@ -14,12 +15,16 @@
     python -m ris_thz.figures replot=runs/multirun/figures/<date>/<time>
     # locally, the same multirun form with the basic launcher runs the jobs one after the other
 
+By default the figures run side by side, one worker process per CPU core (``jobs=0``), each figure computed
+whole in one worker with one torch thread; ``jobs=N`` sets the number.
+
 Figure names are the files ``conf/experiment/fig_*.yaml``; the runner is :mod:`ris_thz.experiments.runner`,
 plots :mod:`~ris_thz.experiments.plotting` (from CSVs only), the report :mod:`~ris_thz.experiments.report`.
 """
 
 from __future__ import annotations
 
+import os
 from pathlib import Path
 
 import hydra
@@ -31,7 +36,7 @@ from .experiments.suite import replot, run_figures, select
 from .rundir import FIGURES_MARKERS, claim_run_dir, clean_errors, hydra_cli, hydra_run_dir, prepare_run_dir
 
 # figures-app options that are not passed on to each figure
-APP_KEYS = ("only", "replot", "out_dir", "estimate", "overwrite")
+APP_KEYS = ("only", "replot", "out_dir", "estimate", "overwrite", "jobs")
 
 
 def task_overrides() -> list[str]:
@@ -43,6 +48,14 @@ def task_overrides() -> list[str]:
     except ValueError:
         return []
     return [o for o in task if o.split("=", 1)[0].lstrip("+~") not in APP_KEYS + ("scale",)]
+
+
+def figure_jobs(jobs, figures: int) -> int:
+    """``jobs``: an integer >= 0 (0 = one per CPU core this process may use), at most one per figure."""
+    if isinstance(jobs, bool) or not isinstance(jobs, int) or jobs < 0:
+        raise ValueError(f"jobs: expected an integer >= 0 (0 = one per CPU core), got {jobs!r}")
+    cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
+    return max(1, min(jobs or cores, figures))
 
 
 @hydra.main(version_base=None, config_path=CONF_DIR, config_name="figures")
@@ -58,6 +71,7 @@ def hydra_main(cfg: DictConfig) -> None:
         overrides = [o for o in overrides if not o.lstrip("+").startswith("experiment=")]
     else:
         names = select(list(cfg.only))
+    jobs = figure_jobs(cfg.jobs, len(names))
     from .experiments.estimate import parse_mode, run_estimate
 
     if parse_mode(cfg.estimate):  # estimate=true|counts: the wall-time estimate only (estimate.csv / .json)
@@ -68,7 +82,7 @@ def hydra_main(cfg: DictConfig) -> None:
     with claim_run_dir(out, overwrite=bool(cfg.get("overwrite")), markers=(*FIGURES_MARKERS, *names),
                        run_markers=False):
         prepare_run_dir(out, cfg)
-        run_figures(names, cfg.scale, out, overrides)
+        run_figures(names, cfg.scale, out, overrides, jobs=jobs)
 
 
 main = hydra_cli(hydra_main, known_keys)  # Hydra's own errors as one line, exit code 2 (like train / evaluate)

@@ -4,7 +4,7 @@ import shutil
 
 from ris_thz.experiments.plotting import plot_figure
 from ris_thz.experiments.runner import load_figure, run_figure
-from ris_thz.experiments.suite import replot
+from ris_thz.experiments.suite import replot, run_figures
 
 
 def test_distance_figure_parts_end_to_end_and_replot_from_csv_only(tmp_path):
@@ -48,3 +48,19 @@ def test_steps_figure_writes_curves_png_and_report(tmp_path):
     text = replot(out, "smoke").read_text()
     assert (fig_dir / "fig_lr.png").exists()
     assert "lr = 1e-3 gives the best average reward" in text
+
+
+def test_figures_in_worker_processes_equal_the_figures_run_in_this_process(tmp_path):
+    """``jobs=2``: each figure computed whole in a spawned worker with one torch thread gives the same CSV rows
+    as the in-process run (all but the measured solve times); the report covers both figures."""
+    common = ["figure.part=0", "figure.distances=[2,20]", "figure.bootstrap=20", "scenario_plots=false"]
+    names = ["fig_comparison", "fig_hardware"]  # part 0 of each: RZF without RIS; AO at ideal hardware
+    for jobs in (1, 2):
+        run_figures(names, "smoke", tmp_path / f"jobs{jobs}", common, progress=False, jobs=jobs)
+    for name in names:
+        serial, parallel = (load_figure(tmp_path / f"jobs{j}" / name)[1] for j in (1, 2))
+        assert len(serial) == len(parallel) > 0
+        drop = lambda rows: [{k: v for k, v in r.items() if k != "solve_time_ms"} for r in rows]  # noqa: E731
+        assert drop(serial) == drop(parallel)
+    report = (tmp_path / "jobs2" / "REPORT.md").read_text()
+    assert "## fig_comparison" in report and "## fig_hardware" in report

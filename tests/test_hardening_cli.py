@@ -317,7 +317,8 @@ def test_bad_input_through_a_real_subprocess(module, args, key, tmp_path):
     assert not (tmp_path / "hydra").exists() and not (tmp_path / "out").exists()
 
 
-@pytest.mark.parametrize("args,key", [(["userz=4"], "userz"), (["scale=nope"], "scale"), (["scenario=nope"], "scenario")])
+@pytest.mark.parametrize("args,key", [(["userz=4"], "userz"), (["scale=nope"], "scale"), (["scenario=nope"], "scenario"),
+                                      (["jobs=-1"], "jobs"), (["jobs=two"], "jobs")])
 def test_figures_app_bad_input_is_one_line_exit_2(tmp_path, args, key):
     code, err = cli_inprocess("ris_thz.figures", *args, hydra_dir=tmp_path / "h")
     lines = [l for l in err.splitlines() if l.strip()]

@@ -104,6 +104,9 @@ class FiguresConfig(TrainConfig):
     scale: str = "quick"  # smoke | quick | paper (selects the budget preset and the figure's `scales` entry)
     replot: Optional[str] = None  # a figures dir: re-plot PNGs and REPORT.md from its CSVs, run nothing
     scenario_plots: bool = True  # a scenario top view per panel
+    # worker processes computing the figures side by side (one torch thread each); 1 = one after another in
+    # this process; 0 = one per CPU core this process may use
+    jobs: int = 0
     scale_overrides: dict[str, list[str]] = field(default_factory=dict)  # scale -> overrides for every figure
     # true: count every part's work, measure its unit costs here, print / write the wall-time estimate
     # (estimate.csv / estimate.json), run nothing else; counts: the work counts only (ris_thz.experiments.estimate)

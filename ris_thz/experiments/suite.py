@@ -61,26 +61,69 @@ def replot(root: Path, scale: str = "?") -> Path:
     return report
 
 
-def run_figures(names: list[str], scale: str, out_root: Path, overrides: list[str], progress: bool = True) -> Path:
-    """Compute, plot and report the given figures into ``out_root``; returns the REPORT.md path."""
-    from .runner import run_figure
+def run_figures(names: list[str], scale: str, out_root: Path, overrides: list[str], progress: bool = True,
+                jobs: int = 1) -> Path:
+    """Compute, plot and report the given figures into ``out_root``; returns the REPORT.md path.
 
+    ``jobs`` > 1: the figures run in that many worker processes (one torch thread each), largest first; each
+    figure is computed exactly as in this process, into its own directory."""
     if scale not in SCALES:
         raise ValueError(f"scale: expected one of {list(SCALES)}, got {scale!r}")
     out_root.mkdir(parents=True, exist_ok=True)
     t0 = time.perf_counter()
+    jobs = min(jobs, len(names))
+    results = (_run_parallel(names, scale, out_root, overrides, jobs, progress) if jobs > 1
+               else (_run_one(name, scale, out_root, overrides, progress) for name in names))
     failed: dict[str, str] = {}
-    for name in names:
-        t = time.perf_counter()
-        try:
-            fig_dir = run_figure(name, scale, out_root, overrides, progress=progress)
-        except Exception as err:  # one broken figure must not cost the others; reported at the end
-            failed[name] = f"{type(err).__name__}: {err}"
-            print(f"{name}: FAILED after {time.perf_counter() - t:.0f} s: {failed[name]}", file=sys.stderr)
-            continue
-        print(f"{name}: {time.perf_counter() - t:.0f} s -> {fig_dir}")
+    for name, seconds, fig_dir, error in results:
+        if error is not None:  # one broken figure must not cost the others; reported at the end
+            failed[name] = error
+            print(f"{name}: FAILED after {seconds:.0f} s: {error}", file=sys.stderr)
+        else:
+            print(f"{name}: {seconds:.0f} s -> {fig_dir}")
     report = replot(out_root, scale)
     print(f"all figures: {time.perf_counter() - t0:.0f} s")
     if failed:
         raise ValueError("figures failed: " + "; ".join(f"{k}: {v}" for k, v in failed.items()))
     return report
+
+
+def _run_one(name: str, scale: str, out_root: Path, overrides: list[str], progress: bool
+             ) -> tuple[str, float, Path | None, str | None]:
+    """One figure: (name, seconds, its dir or None, the error or None)."""
+    from .runner import run_figure
+
+    t = time.perf_counter()
+    try:
+        fig_dir = run_figure(name, scale, out_root, overrides, progress=progress)
+    except Exception as err:
+        return name, time.perf_counter() - t, None, f"{type(err).__name__}: {err}"
+    return name, time.perf_counter() - t, fig_dir, None
+
+
+def _one_thread() -> None:
+    """Worker set-up: one intra-op thread (``jobs`` workers with torch's default thread count each would
+    oversubscribe the cores; MKL's small solves then spend their time synchronising, docs/speed.md)."""
+    import torch
+
+    torch.set_num_threads(1)
+
+
+def _run_parallel(names: list[str], scale: str, out_root: Path, overrides: list[str], jobs: int, progress: bool):
+    """:func:`_run_one` for every figure in ``jobs`` spawned workers, the figure with the most solver / training
+    calls first (a long figure started last would finish alone); yields in order of completion."""
+    import multiprocessing
+    from concurrent.futures import ProcessPoolExecutor, as_completed
+
+    from tqdm.auto import tqdm
+
+    from .runner import compose_figure, count_units
+
+    units = {name: count_units(compose_figure(name, scale, overrides).figure) for name in names}  # bad overrides fail here
+    order = sorted(names, key=lambda n: -units[n])
+    with ProcessPoolExecutor(jobs, mp_context=multiprocessing.get_context("spawn"), initializer=_one_thread) as pool:
+        futures = [pool.submit(_run_one, name, scale, out_root, overrides, False) for name in order]
+        with tqdm(total=len(futures), desc=f"figures ({jobs} jobs)", disable=not progress, dynamic_ncols=True) as bar:
+            for future in as_completed(futures):
+                bar.update()
+                yield future.result()
