@@ -75,7 +75,7 @@ def hydra_main(cfg: DictConfig) -> None:
     from .experiments.estimate import parse_mode, run_estimate
 
     if parse_mode(cfg.estimate):  # estimate=true|counts: the wall-time estimate only (estimate.csv / .json)
-        run_estimate(names, cfg.scale, out, overrides, cfg.estimate)
+        run_estimate(names, cfg.scale, out, overrides, cfg.estimate, jobs=jobs)
         return
     # the dir collects figures: another run's results or a figure computed again there is refused unless
     # overwrite=true (replot= re-plots a dir); a running figures run's lock likewise

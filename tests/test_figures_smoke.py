@@ -4,7 +4,7 @@ import shutil
 
 from ris_thz.experiments.plotting import plot_figure
 from ris_thz.experiments.runner import load_figure, run_figure
-from ris_thz.experiments.suite import replot, run_figures
+from ris_thz.experiments.suite import makespan, replot, run_figures
 
 
 def test_distance_figure_parts_end_to_end_and_replot_from_csv_only(tmp_path):
@@ -64,3 +64,9 @@ def test_figures_in_worker_processes_equal_the_figures_run_in_this_process(tmp_p
         assert drop(serial) == drop(parallel)
     report = (tmp_path / "jobs2" / "REPORT.md").read_text()
     assert "## fig_comparison" in report and "## fig_hardware" in report
+
+
+def test_makespan_hands_each_task_to_the_first_free_worker():
+    # 2 workers: [5], [4] -> 3 to the one free at 4 -> [5, 7] -> 3 to the one free at 5 -> [8, 7] -> [8, 10]
+    assert makespan([5, 4, 3, 3, 3], 2) == 10
+    assert makespan([5, 4, 3, 3, 3], 1) == 18 and makespan([5, 4, 3], 8) == 5

@@ -728,13 +728,24 @@ def write_estimate(result: dict, out: Path) -> tuple[Path, Path]:
     return out / "estimate.csv", out / "estimate.json"
 
 
-def run_estimate(names: list[str], scale: str, out: Path, cli_overrides: list[str], value: Any) -> dict:
-    """The figures app's ``estimate=true|counts`` hook: count (and measure), print, write the files."""
+def run_estimate(names: list[str], scale: str, out: Path, cli_overrides: list[str], value: Any, jobs: int = 1) -> dict:
+    """The figures app's ``estimate=true|counts`` hook: count (and measure), print, write the files. With
+    ``jobs`` > 1 the total is the wall time of the figures handed to that many workers in the runner's order
+    (``total_hours_jobs``)."""
+    from .suite import largest_first, makespan
+
     mode = parse_mode(value)
     if mode is None:
         raise ValueError("estimate: the hook runs only with estimate=true or estimate=counts")
     result = estimate_figures(names, scale, cli_overrides, mode=mode)
+    result["jobs"] = jobs
     print(format_table(result))
+    if jobs > 1 and result["total_hours"] is not None:
+        order = largest_first(names, scale, cli_overrides)
+        result["total_hours_jobs"] = makespan([result["figures"][n]["hours"] * 3600 for n in order], jobs) / 3600
+        print(f"with jobs={jobs} (one figure per worker, this order: {', '.join(order)}): "
+              f"{_fmt_s(result['total_hours_jobs'] * 3600)}; the unit costs were measured with "
+              f"{result['threads']} torch thread(s) here, the workers run one each")
     csv_path, json_path = write_estimate(result, out)
     print(f"estimate: {csv_path} {json_path}")
     return result

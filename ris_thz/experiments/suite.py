@@ -109,6 +109,22 @@ def _one_thread() -> None:
     torch.set_num_threads(1)
 
 
+def largest_first(names: list[str], scale: str, overrides: list[str]) -> list[str]:
+    """The order the workers take the figures in: most solver / training calls first."""
+    from .runner import compose_figure, count_units
+
+    units = {name: count_units(compose_figure(name, scale, overrides).figure) for name in names}
+    return sorted(names, key=lambda n: -units[n])
+
+
+def makespan(seconds: list[float], jobs: int) -> float:
+    """Wall time of tasks taking ``seconds``, handed in this order to whichever of ``jobs`` workers is free."""
+    free = [0.0] * max(1, jobs)
+    for s in seconds:
+        free[free.index(min(free))] += s
+    return max(free)
+
+
 def _run_parallel(names: list[str], scale: str, out_root: Path, overrides: list[str], jobs: int, progress: bool):
     """:func:`_run_one` for every figure in ``jobs`` spawned workers, the figure with the most solver / training
     calls first (a long figure started last would finish alone); yields in order of completion."""
@@ -117,10 +133,7 @@ def _run_parallel(names: list[str], scale: str, out_root: Path, overrides: list[
 
     from tqdm.auto import tqdm
 
-    from .runner import compose_figure, count_units
-
-    units = {name: count_units(compose_figure(name, scale, overrides).figure) for name in names}  # bad overrides fail here
-    order = sorted(names, key=lambda n: -units[n])
+    order = largest_first(names, scale, overrides)  # composes every figure here: bad overrides fail before any work
     with ProcessPoolExecutor(jobs, mp_context=multiprocessing.get_context("spawn"), initializer=_one_thread) as pool:
         futures = [pool.submit(_run_one, name, scale, out_root, overrides, False) for name in order]
         with tqdm(total=len(futures), desc=f"figures ({jobs} jobs)", disable=not progress, dynamic_ncols=True) as bar:
