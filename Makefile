@@ -10,7 +10,7 @@ export WANDB_CONFIG_DIR ?= $(CURDIR)/runs/.cache/wandb-config
 export MPLCONFIGDIR     ?= $(CURDIR)/runs/.cache/matplotlib
 export WANDB_MODE       ?= offline
 
-.PHONY: install test docs mutate train bench bench-gpu evaluate figures scenario-plot dashboard clean
+.PHONY: install install-raytrace test-raytrace test docs mutate train bench bench-gpu evaluate figures scenario-plot dashboard clean
 
 $(VENV)/.installed: pyproject.toml constraints-cpu.txt
 	$(PYTHON) -m venv $(VENV)
@@ -19,6 +19,19 @@ $(VENV)/.installed: pyproject.toml constraints-cpu.txt
 	touch $@
 
 install: $(VENV)/.installed  ## create .venv with the CPU torch pin
+
+# The ray tracer (scenario=raytraced): the raytrace extra (sionna-rt) and an LLVM >= 16 for Dr.Jit's CPU backend
+# (Debian / Ubuntu: libllvm19; the system's LLVM 14 / 15 fail). ris_thz.channel.raytrace finds the library and sets
+# DRJIT_LIBLLVM_PATH itself. Each step says why when it fails.
+install-raytrace: $(VENV)/.installed  ## add the ray tracer: sionna-rt (extra raytrace) + libllvm19
+	$(PY) -m pip install --quiet -c constraints-cpu.txt -e ".[raytrace]"
+	@if ls /usr/lib/*/libLLVM.so.19* /usr/lib/llvm-19/lib/libLLVM*.so* >/dev/null 2>&1; then echo "libllvm19: present"; \
+	elif ! command -v apt-get >/dev/null; then echo "install-raytrace: no apt-get here; install LLVM >= 16 (libLLVM.so) yourself or set DRJIT_LIBLLVM_PATH" >&2; exit 1; \
+	else (apt-get install -y -q libllvm19 || (apt-get update -q && apt-get install -y -q libllvm19)) >/dev/null \
+	  || { echo "install-raytrace: apt-get install libllvm19 failed (root and a Debian / Ubuntu package source with LLVM 19 needed)" >&2; exit 1; }; fi
+
+test-raytrace: $(VENV)/.installed  ## the ray-tracing tests only (they skip without the raytrace extra)
+	WANDB_MODE=disabled $(PY) -m pytest tests/test_channel_raytrace.py
 
 test: $(VENV)/.installed  ## run the test suite (wandb disabled)
 	WANDB_MODE=disabled $(PY) -m pytest tests

@@ -795,10 +795,11 @@ def known_keys(parent: str = "") -> list[str]:
     ``scenario.absorption`` -> their schemas (every agent's and network's fields)."""
     import dataclasses
 
-    from .channel.config import AbsorptionConfig
+    from .channel.config import AbsorptionConfig, ChannelSetConfig, RaytraceConfig
 
     groups: dict[str, list[type]] = {
         "": [TrainConfig, EvaluateConfig], "scenario": [ScenarioConfig], "scenario.absorption": [AbsorptionConfig],
+        "scenario.channel_set": [ChannelSetConfig], "scenario.raytrace": [RaytraceConfig],
         "env": [EnvConfig], "budget": [BudgetConfig], "logger": [LoggerConfig], "csi": [CSIConfig],
         "agent": list(AGENT_SCHEMAS.values()), "network": list(NETWORK_SCHEMAS.values()),
     }

@@ -17,7 +17,8 @@ import pytest
 
 ROOT = Path(__file__).resolve().parent.parent / "ris_thz"
 UTILITIES = {"ris_thz", "ris_thz.rundir", "ris_thz.checkpoint", "ris_thz.logger", "ris_thz.runtime"}
-APPS = {"ris_thz.train", "ris_thz.evaluate", "ris_thz.figures"}  # python -m ris_thz.<app>
+APPS = {"ris_thz.train", "ris_thz.evaluate", "ris_thz.figures",  # python -m ris_thz.<app>
+        "ris_thz.channel.export"}  # python -m ris_thz.channel.export: any scenario into a channel-set file
 # Level of each top-level name; beamforming | envs are peers drawn side by side, envs may call the solvers.
 # (channel.plot has a __main__ too, but it is the channel layer's drawing tool, used by the figures.)
 LEVELS = {"channel": 0, "system": 1, "beamforming": 2, "envs": 2.5, "agents": 3, "config": 4, "preflight": 4.5,

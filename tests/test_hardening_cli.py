@@ -355,6 +355,8 @@ def test_physical_ranges_keep_every_preset_and_figure_valid():
     _reset_hydra()
     with initialize_config_dir(config_dir=CONF_DIR, version_base=None):
         for scenario in sorted(p.stem for p in (Path(CONF_DIR) / "scenario").glob("*.yaml")):
+            if scenario == "file":  # needs a channel-set file and has no distance (tests/test_channel_io.py)
+                continue
             distances = "[1,2,5,10,20]" if scenario != "iid" else "[]"
             validate_evaluate_config(compose("evaluate", overrides=[f"scenario={scenario}", f"distances={distances}"]))
         for overrides in (["tx_power_w=1e6", "csi_nmse=100", "scenario.noise_figure_db=100", "distances=[1]"],

@@ -1,6 +1,7 @@
 """THz channel physics and scenario sampling (paper Section II.A and V.A).
 
-Entry point: :func:`sample_channels` (``cfg.kind`` = ``geometric`` | ``iid``) returning :class:`Channels`.
+Entry point: :func:`sample_channels` (``cfg.kind`` = ``geometric`` | ``iid`` | ``file`` | ``raytraced``) returning
+:class:`Channels`; channel-set files (any source, one layout): :mod:`.io`.
 Building blocks, one function per equation: :func:`molecular_absorption` (kappa), :func:`spreading_loss`,
 :func:`absorption_loss`, :func:`los_gain` (eqs. modelthz2-3), :func:`element_gain` (RIS element models),
 :func:`rician_fading` (eq. sys_11), :func:`multiray_nlos` (eqs. modelthz1, 4-5).
@@ -49,3 +50,9 @@ __all__ = [
 from .csi import CSI_MODELS, CSIConfig, estimate_channels, estimate_for  # noqa: E402
 
 __all__ += ["CSI_MODELS", "CSIConfig", "estimate_channels", "estimate_for"]
+
+# channel-set files and the scenario kinds that read them (file, raytraced; registered on import)
+from . import sources  # noqa: E402,F401
+from .io import ChannelSet, ChannelSetConfig, load_channel_set, save_channel_set  # noqa: E402
+
+__all__ += ["ChannelSet", "ChannelSetConfig", "load_channel_set", "save_channel_set"]

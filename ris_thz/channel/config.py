@@ -9,6 +9,9 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from typing import Optional
 
+from .io import ChannelSetConfig
+from .raytrace.config import RaytraceConfig
+
 
 @dataclass
 class AbsorptionConfig:
@@ -26,7 +29,10 @@ class ScenarioConfig:
     """One channel distribution. Units: Hz, m, W, dB as the names say."""
 
     name: str = "paper"
-    kind: str = "geometric"  # geometric (THz physics) | iid (unit path loss, CN(0,1) links, given SNR)
+    kind: str = "geometric"  # geometric (THz physics) | iid (unit path loss, CN(0,1) links, given SNR) | file (a channel-set file, scenario.path) | raytraced (Sionna RT, scenario.raytrace)
+    path: Optional[str] = None  # file: the channel-set file to read (ris_thz.channel.io); raytraced: its cache file (null: runs/.cache/raytrace/<config hash>.npz)
+    channel_set: ChannelSetConfig = field(default_factory=ChannelSetConfig)  # file / raytraced: the train / held-out split of the file
+    raytrace: RaytraceConfig = field(default_factory=RaytraceConfig)  # raytraced only: scene, device positions, tracer options
     num_hops: int = 2  # I (0 = no RIS)
     users: int = 4  # K
     antennas: int = 8  # M

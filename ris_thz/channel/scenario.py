@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+from typing import Callable, NamedTuple
 
 import torch
 
@@ -41,6 +42,18 @@ from .random import draw_device
 from .ris_hardware import hardware_from_scenario
 
 KINDS = ("geometric", "iid")
+
+
+class ExternalKind(NamedTuple):
+    """A scenario kind whose channels come from elsewhere: ``validate(cfg)`` checks its own fields (after the
+    sizes), ``sample(cfg, batch_size, split=, generator=, device=) -> Channels`` serves them."""
+
+    validate: Callable
+    sample: Callable
+
+
+# kind -> ExternalKind, registered by the module that implements it (ris_thz.channel.sources: file, raytraced)
+EXTERNAL_KINDS: dict[str, ExternalKind] = {}
 SMALL_SCALE_MODELS = ("rician", "multiray")
 Tensor = torch.Tensor
 DTYPES = {"complex64": torch.complex64, "complex128": torch.complex128}
@@ -59,23 +72,31 @@ def _check(name: str, ok: bool, requirement: str, value) -> None:
 IID_FIELDS = {"name", "kind", "num_hops", "users", "antennas", "ris_elements", "snr_db", "direct_link", "dtype",
               "bandwidth_hz"}  # what kind=iid reads (bandwidth_hz: throughput = bandwidth x sum rate)
 GEOMETRIC_ONLY_SKIPPED = {"snr_db"}  # what kind=geometric never reads
+SOURCE_ONLY_FIELDS = {"path", "channel_set", "raytrace"}  # what only kind=file / raytraced read
 # The RIS element hardware (issue 12) acts for both kinds (feasible_phases, ris_thz.channel.ris_hardware).
 IID_FIELDS |= {"phase_bits", "ris_amplitude", "ris_beta_min", "ris_phi_rad", "ris_alpha"}
 
 
 def _check_unused_fields(cfg) -> None:
     """Every scenario key acts or is refused: a field the scenario's kind never reads must keep its default."""
-    import dataclasses
-
     from .config import ScenarioConfig
 
+    every = {f.name for f in dataclasses.fields(ScenarioConfig)}
+    check_unread_fields(cfg, every - SOURCE_ONLY_FIELDS, "it acts with scenario.kind=file or raytraced only")
     if cfg.kind == "iid":
-        unused = [f for f in dataclasses.fields(ScenarioConfig) if f.name not in IID_FIELDS]
-        hint = "it acts in geometric scenarios only (scenario=paper, ...); iid channels are CN(0, 1) with snr_db"
+        check_unread_fields(cfg, IID_FIELDS, "it acts in geometric scenarios only (scenario=paper, ...); iid "
+                                             "channels are CN(0, 1) with snr_db")
     else:
-        unused = [f for f in dataclasses.fields(ScenarioConfig) if f.name in GEOMETRIC_ONLY_SKIPPED]
-        hint = "it acts with scenario=iid only; geometric scenarios set the SNR through tx_power_w and the link budget"
-    for field in unused:
+        check_unread_fields(cfg, every - GEOMETRIC_ONLY_SKIPPED,
+                            "it acts with scenario=iid only; geometric scenarios set the SNR through tx_power_w "
+                            "and the link budget")
+
+
+def check_unread_fields(cfg, read_fields, hint: str) -> None:
+    """ValueError naming the first scenario field outside ``read_fields`` that differs from its default."""
+    from .config import ScenarioConfig
+
+    for field in (f for f in dataclasses.fields(ScenarioConfig) if f.name not in read_fields):
         default = field.default if field.default is not dataclasses.MISSING else field.default_factory()
         if getattr(cfg, field.name) != default:
             raise ValueError(f"{field.name}: has no effect for kind={cfg.kind} ({hint}); drop the override, got "
@@ -85,7 +106,7 @@ def _check_unused_fields(cfg) -> None:
 def validate_scenario(cfg) -> None:
     """Raise ValueError naming the first invalid field of a ScenarioConfig (or a DictConfig / dict of one)."""
     cfg = as_scenario_config(cfg)
-    _choice("kind", cfg.kind, KINDS)
+    _choice("kind", cfg.kind, (*KINDS, *EXTERNAL_KINDS))
     _choice("dtype", cfg.dtype, DTYPES)
     for name in ("num_hops",):
         _check(name, int(getattr(cfg, name)) >= 0, "an integer >= 0", getattr(cfg, name))
@@ -93,6 +114,8 @@ def validate_scenario(cfg) -> None:
         _check(name, int(getattr(cfg, name)) >= 1, "an integer >= 1", getattr(cfg, name))
     ris_shape(cfg.ris_elements, cfg.ris_rows)  # rows x cols must tile N_i
     hardware_from_scenario(cfg)  # phase_bits, ris_amplitude, ris_beta_min, ris_phi_rad, ris_alpha (issue 12)
+    if cfg.kind in EXTERNAL_KINDS:  # channels from elsewhere: the kind checks its own fields
+        return EXTERNAL_KINDS[cfg.kind].validate(cfg)
     _check_unused_fields(cfg)
     if cfg.kind == "iid":
         return
@@ -182,7 +205,7 @@ def absorption_coefficient(cfg) -> float:
 
 
 def sample_channels(
-    cfg, batch_size: int, *, generator: torch.Generator | None = None, device=None
+    cfg, batch_size: int, *, generator: torch.Generator | None = None, device=None, split: str = "train"
 ) -> Channels:
     """Draw ``batch_size`` channel realisations of the scenario ``cfg``.
 
@@ -192,6 +215,8 @@ def sample_channels(
         batch_size: B >= 1.
         generator: seeded stream (:func:`make_generator`); the draws happen on its device, then move to ``device``.
         device: output device (default: the generator's device, else CPU).
+        split: ``train`` (a training draw) or ``heldout`` (the evaluation set); only the kinds that serve a
+            fixed channel set (``file``, ``raytraced``: :mod:`ris_thz.channel.sources`) read it.
 
     Returns:
         :class:`Channels` with ``H`` (I tensors [B, N_i, N_{i-1}]), ``g`` [B, K, N_I], ``w`` [B, K, M] of
@@ -203,6 +228,8 @@ def sample_channels(
     if device is None:
         device = draw_device(generator, torch.device("cpu"))
     device = torch.device(device)
+    if cfg.kind in EXTERNAL_KINDS:
+        return EXTERNAL_KINDS[cfg.kind].sample(cfg, int(batch_size), split=split, generator=generator, device=device)
     dtype = DTYPES[cfg.dtype]
     if cfg.kind == "iid":
         ch = sample_iid_channels(
@@ -316,5 +343,6 @@ def _sample_geometric(cfg, batch_size: int, generator, device, dtype) -> Channel
         "bs_position": layout.bs_position,
         "ris_centres": layout.ris_centres,
         "user_centre": layout.user_centre,
+        "user_positions_m": users[:, :, 0, :],  # [B, K, 3]
     }
     return Channels(H=H, g=g, w=w, noise_power=scenario_noise_power_w(cfg), meta=meta)

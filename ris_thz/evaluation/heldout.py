@@ -22,11 +22,11 @@ def heldout_channels(scenario: ScenarioConfig, num_channels: int, seed: int, dev
     """``num_channels`` seeded realisations: the same seed gives the same channels for every scheme and run.
     A degenerate set (the received SNR below :data:`MIN_SNR_DB`) is refused by :func:`check_channel_range`.
     Wideband (``subcarriers`` > 1): the band of :func:`wideband_heldout` (B S rows), whose draws its carrier
-    channels share."""
+    channels share. A channel-set scenario (``file``, ``raytraced``) serves the held-out split of its file."""
     if int(as_scenario_config(scenario).subcarriers) > 1:
         return wideband_heldout(scenario, num_channels, seed, device)[0]
     channels = sample_channels(scenario, int(num_channels), generator=make_generator(int(seed), device),
-                               device=device)
+                               device=device, split="heldout")
     check_channel_range(channels, scenario)
     return channels
 
