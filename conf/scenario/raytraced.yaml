@@ -36,7 +36,7 @@ raytrace:
   drops: 16                     # realisations (K users each, drawn by the user layout from drop_seed)
   drop_seed: 0
   max_depth: 2
-  samples_per_src: 200000
+  samples_per_src: 20000        # rays per transmitting point (2e5: the same paths in the street canyon, 14x the time)
   materials: itu                # itu: Sionna's ITU-R P.2040-4 fits (refused outside their range) | itu_clamped
 phase_bits: ${oc.select:phase_bits,0}
 ris_amplitude: ${oc.select:ris_amplitude,ideal}

@@ -21,7 +21,7 @@ class RaytraceConfig:
     drops: int = 16  # realisations B drawn by the scenario's user layout (B K traced user positions); user_positions_m unset
     drop_seed: int = 0  # seed of those drops
     max_depth: int = 2  # interactions per path (0 = line of sight only)
-    samples_per_src: int = 200000  # rays shot per transmitting point (Sionna's PathSolver)
+    samples_per_src: int = 20000  # rays shot per transmitting point (Sionna's PathSolver); 2e5 found the same paths in the street canyon at 14x the time
     los: bool = True
     specular_reflection: bool = True
     diffuse_reflection: bool = False
