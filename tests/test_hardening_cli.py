@@ -29,7 +29,7 @@ TRAIN_BAD = [
     (["userz=4"], "userz", "did you mean 'users'?"),
     (["scenario.noise_figre_db=1"], "scenario.noise_figre_db", "did you mean 'scenario.noise_figure_db'"),
     (["agent=sumrate", "agent.batch_size=3"], "agent.batch_size", "not a key of the selected agent preset"),
-    (["scenario=nope"], "scenario", "no option 'nope'; available: iid, paper"),
+    (["scenario=nope"], "scenario", "no option 'nope'; available: file, iid, paper"),
     (["agent=nope"], "agent", "no option 'nope'; available: ddpg, ddpg_paper, sumrate, td3"),
     (["users=[1,"], "users=[1,", "cannot parse this override"),
     (["hop=${nope}"], "hop", "Interpolation key 'nope' not found"),
