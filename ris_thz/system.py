@@ -59,6 +59,85 @@ def cascaded_channel(H: Sequence[Tensor], g: Tensor, w: Tensor, phases: Sequence
     return g @ R + w
 
 
+def network_channel(links, w: Tensor, phases: Sequence[Tensor], max_bounces: int | None = None) -> Tensor:
+    r"""Composite channel of a RIS network (eq. sys_1 summed over the RIS graph), all users at once:
+
+    .. math:: h_k^T = w_k^T + \sum_{L=1}^{L_{max}} \sum_{r_1 \to \dots \to r_L}
+              g_{k, r_L}^T \Phi_{r_L} S_{r_L r_{L-1}} \cdots \Phi_{r_2} S_{r_2 r_1} \Phi_{r_1} T_{r_1}
+
+    over every walk of L reflections whose consecutive RISs see each other (:mod:`ris_thz.channel.network`),
+    each RIS reflecting whatever reaches it with its one phase vector; T_r = BS -> RIS r, S_{rs} = RIS s -> RIS r,
+    g_{k,r} = RIS r -> user k. The walks are summed by dynamic programming over the bounce count (from the user
+    side for K <= M, from the BS side otherwise, the orders of :func:`cascaded_channel`), so a fixed chain's links
+    (:func:`ris_thz.channel.network.chain_links`) give :func:`cascaded_channel` bit for bit.
+
+    Args:
+        links: :class:`ris_thz.channel.network.NetworkLinks` (its ``bs``, ``ris``, ``users`` link dicts).
+        w: [B, K, M] direct links.
+        phases: R complex tensors [B, N_r], one per RIS.
+        max_bounces: L_max (default ``links.max_bounces``): walks of more reflections are left out
+            (:func:`network_truncation_error`).
+
+    Returns:
+        [B, K, M] complex.
+    """
+    if len(phases) != len(links.ris_elements):
+        raise ValueError(f"phases: expected one tensor per RIS ({len(links.ris_elements)}), got {len(phases)}")
+    bounces = links.max_bounces if max_bounces is None else int(max_bounces)
+    total = None
+
+    def add(term):
+        nonlocal total
+        total = term if total is None else total + term
+
+    K, M = w.shape[-2], w.shape[-1]
+    if K <= M:
+        # y[r] [B, K, N_r]: what reaches the users from RIS r's exit after the bounces so far
+        y = dict(links.users)
+        for bounce in range(bounces):
+            z = {r: y_r * phases[r].unsqueeze(-2) for r, y_r in y.items()}
+            for r, z_r in z.items():
+                if r in links.bs:
+                    add(z_r @ links.bs[r])
+            if bounce + 1 == bounces:
+                break
+            y = {}
+            for (r, s), S in links.ris.items():
+                if r in z:
+                    t = z[r] @ S
+                    y[s] = t if s not in y else y[s] + t
+    else:
+        # x[r] [B, N_r, M]: the field RIS r re-radiates after the bounces so far
+        x = {r: phases[r].unsqueeze(-1) * T for r, T in links.bs.items()}
+        for bounce in range(bounces):
+            for r, x_r in x.items():
+                if r in links.users:
+                    add(links.users[r] @ x_r)
+            if bounce + 1 == bounces:
+                break
+            incident = {}
+            for (r, s), S in links.ris.items():
+                if s in x:
+                    t = S @ x[s]
+                    incident[r] = t if r not in incident else incident[r] + t
+            x = {r: phases[r].unsqueeze(-1) * a for r, a in incident.items()}
+    return w if total is None else total + w
+
+
+def network_truncation_error(links, w: Tensor, phases: Sequence[Tensor], max_bounces: int | None = None) -> Tensor:
+    """Relative size of what :func:`network_channel` leaves out at ``max_bounces`` (default ``links.max_bounces``):
+    ||h(L + 1) - h(L)||_F / ||h(L) - w||_F per realisation [B], the walks of exactly L + 1 reflections against
+    the reflected part kept (each further bounce is smaller again by about the same factor, N^2 beta^2 of a
+    RIS-RIS link). 0 where no walk reaches the users."""
+    bounces = links.max_bounces if max_bounces is None else int(max_bounces)
+    kept = network_channel(links, w, phases, bounces)
+    more = network_channel(links, w, phases, bounces + 1)
+    reflected = (kept - w).abs().square().sum((-2, -1)).sqrt()
+    left_out = (more - kept).abs().square().sum((-2, -1)).sqrt()
+    return torch.where(reflected > 0, left_out / reflected.clamp_min(torch.finfo(reflected.dtype).tiny),
+                       torch.zeros_like(reflected))
+
+
 def hop_factors(H: Sequence[Tensor], g: Tensor, phases: Sequence[Tensor], hop: int) -> tuple[Tensor, Tensor]:
     """The composite channel is linear in one hop's phases: h_k^T = (l_k * theta_i)^T R_i + w_k (eq. sys_1).
 

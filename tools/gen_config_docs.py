@@ -47,6 +47,7 @@ import ris_thz.config as rc  # noqa: E402
 from ris_thz.agents.config import (BudgetConfig, DDPGConfig, GNNConfig, MLPConfig, SumRateConfig,  # noqa: E402
                                    TD3Config)
 from ris_thz.channel.config import AbsorptionConfig, ScenarioConfig  # noqa: E402
+from ris_thz.channel.network import NetworkConfig  # noqa: E402
 from ris_thz.channel.csi import CSIConfig  # noqa: E402
 from ris_thz.envs.config import EnvConfig  # noqa: E402
 from ris_thz.experiments.config import CurveSpec, FigureConfig, FiguresConfig, PanelSpec, PolicySpec  # noqa: E402
@@ -67,6 +68,7 @@ GROUPS = ["scenario", "agent", "network", "budget", "env", "logger", "experiment
 SCHEMAS = [  # (config path, heading, schema, the composed config whose checks give the ranges)
     ("scenario", "scenario", ScenarioConfig, "train"),
     ("scenario.absorption", "scenario.absorption", AbsorptionConfig, "train"),
+    ("scenario.network", "scenario.network (kind=network)", NetworkConfig, "train"),
     ("csi", "csi", CSIConfig, "train"),
     ("env", "env", EnvConfig, "train"),
     ("agent", "agent: `ddpg`, `ddpg_paper` (DDPGConfig)", DDPGConfig, "agent=ddpg"),

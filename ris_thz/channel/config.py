@@ -9,6 +9,8 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from typing import Optional
 
+from .network import NetworkConfig
+
 
 @dataclass
 class AbsorptionConfig:
@@ -26,7 +28,7 @@ class ScenarioConfig:
     """One channel distribution. Units: Hz, m, W, dB as the names say."""
 
     name: str = "paper"
-    kind: str = "geometric"  # geometric (THz physics) | iid (unit path loss, CN(0,1) links, given SNR)
+    kind: str = "geometric"  # geometric (THz physics, a RIS chain) | iid (unit path loss, CN(0,1) links, given SNR) | network (R RISs deployed as a graph, scenario.network)
     num_hops: int = 2  # I (0 = no RIS)
     users: int = 4  # K
     antennas: int = 8  # M
@@ -97,6 +99,8 @@ class ScenarioConfig:
     # in [-80, 80]: a tilted surface must steer (by ~2 x tilt) instead of acting as a specular mirror (beam
     # squint grows with the steering angle). 0 = as before.
     ris_tilt_deg: float = 0.0
+    # kind=network only: the RIS deployment, its links and the signal model's reflections (ris_thz.channel.network)
+    network: NetworkConfig = field(default_factory=NetworkConfig)
 
 
 def as_scenario_config(cfg, **changes) -> ScenarioConfig:

@@ -56,6 +56,8 @@ class Channels(ChannelSizes):
         ris_hardware: the RIS elements' phase resolution and amplitude model (:class:`RISHardware`, default the
             ideal continuous unit-modulus element of the paper); every consumer (``solve``, the env, the
             evaluation) realises phases through :func:`ris_thz.system.feasible_phases` with it.
+        network: ``scenario.kind=network``: the RIS graph's links (:class:`~.network.NetworkLinks`; then ``H = []``
+            and the composite channel is :func:`ris_thz.system.network_channel`), else None (a chain).
     """
 
     H: list[Tensor]
@@ -64,6 +66,7 @@ class Channels(ChannelSizes):
     noise_power: Tensor | float = 1.0
     meta: dict = field(default_factory=dict)
     ris_hardware: RISHardware = IDEAL
+    network: object = None
 
     def __post_init__(self) -> None:
         self.H = list(self.H)
@@ -93,6 +96,8 @@ class Channels(ChannelSizes):
             raise ValueError(f"noise_power: expected a scalar or shape [{B}], got {tuple(noise.shape)}")
         if not bool((noise > 0).all()):
             raise ValueError("noise_power: must be > 0 (W)")
+        if self.network is not None and (self.H or self.network.user_positions.shape[:2] != (B, K)):
+            raise ValueError("network: expected H = [] and links of B realisations and K users")
 
     @property
     def device(self) -> torch.device:
@@ -115,7 +120,9 @@ class Channels(ChannelSizes):
         noise = self.noise_power
         if isinstance(noise, Tensor):
             noise = noise.to(device)
-        return Channels([cv(h) for h in self.H], cv(self.g), cv(self.w), noise, dict(self.meta), self.ris_hardware)
+        network = None if self.network is None else self.network.to(device, dtype)
+        return Channels([cv(h) for h in self.H], cv(self.g), cv(self.w), noise, dict(self.meta), self.ris_hardware,
+                        network)
 
     def __getitem__(self, index) -> "Channels":
         """Select realisations along the batch dimension (an int keeps a batch of one)."""
@@ -125,7 +132,8 @@ class Channels(ChannelSizes):
         if isinstance(noise, Tensor) and noise.ndim == 1:
             noise = noise[index]
         return Channels([h[index] for h in self.H], self.g[index], self.w[index], noise, dict(self.meta),
-                        self.ris_hardware)
+                        self.ris_hardware,
+                        None if self.network is None else self.network.index(index))
 
 
 def concat_channels(parts: Sequence[Channels]) -> Channels:
@@ -137,4 +145,5 @@ def concat_channels(parts: Sequence[Channels]) -> Channels:
     noise = torch.cat([p.noise_tensor() for p in parts])
     return Channels([torch.cat([p.H[i] for p in parts]) for i in range(first.num_hops)],
                     torch.cat([p.g for p in parts]), torch.cat([p.w for p in parts]), noise, dict(first.meta),
-                    first.ris_hardware)
+                    first.ris_hardware,
+                    None if first.network is None else type(first.network).concat([p.network for p in parts]))

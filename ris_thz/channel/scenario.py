@@ -40,7 +40,7 @@ from .pathloss import ELEMENT_MODELS, noise_power_w
 from .random import draw_device
 from .ris_hardware import hardware_from_scenario
 
-KINDS = ("geometric", "iid")
+KINDS = ("geometric", "iid", "network")
 SMALL_SCALE_MODELS = ("rician", "multiray")
 Tensor = torch.Tensor
 DTYPES = {"complex64": torch.complex64, "complex128": torch.complex128}
@@ -119,6 +119,18 @@ def validate_scenario(cfg) -> None:
     _choice("wavefront", cfg.wavefront, WAVEFRONTS)
     _choice("absorption.model", cfg.absorption.model, ABSORPTION_MODELS)
     _validate_wideband(cfg)
+    _validate_network_hook(cfg)
+
+
+def _validate_network_hook(cfg) -> None:
+    """kind=network: its deployment (:func:`.network.validate_network`); other kinds: ``network`` at its default."""
+    from .network import NetworkConfig, validate_network
+
+    if cfg.kind == "network":
+        validate_network(cfg)
+    elif cfg.network != NetworkConfig():
+        raise ValueError(f"network: has no effect for kind={cfg.kind} (it acts with kind=network only); drop the "
+                         f"override, got {cfg.network!r}")
 
 
 def _validate_wideband(cfg) -> None:
@@ -218,6 +230,14 @@ def sample_channels(
         ).to(device)
         ch.meta.update(scenario=cfg.name, kind="iid")
         ch.ris_hardware = hardware_from_scenario(cfg)  # the RIS elements the channels are served by (issue 12)
+        return ch
+    if cfg.kind == "network":  # R RISs as a graph (ris_thz.channel.network)
+        from .network import sample_network_channels
+
+        ch = sample_network_channels(cfg, int(batch_size), generator, device, dtype,
+                                     kappa_per_m=absorption_coefficient(cfg), noise_power=scenario_noise_power_w(cfg),
+                                     receiver_loss=receiver_loss)
+        ch.ris_hardware = hardware_from_scenario(cfg)
         return ch
     if int(cfg.subcarriers) > 1:  # wideband OFDM (issue 13); S = 1 stays on the narrowband path below
         from .wideband import sample_wideband_channels

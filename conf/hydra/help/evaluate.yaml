@@ -9,7 +9,7 @@ template: |-
     python -m ris_thz.evaluate [group=preset ...] [key=value ...]     (-m: a multirun sweep)
 
   Preset groups (group=preset; * = this app's default):
-    scenario        iid, paper, paper_aperture*, paper_blocked, paper_calibrated, paper_ends, paper_multiray
+    scenario        iid, paper, paper_aperture*, paper_blocked, paper_calibrated, paper_ends, paper_multiray, paper_network
     hydra/launcher  local, parallel, slurm
 
   Short keys (the paper's symbols; default, then meaning):

@@ -9,7 +9,7 @@ template: |-
     python -m ris_thz.train [group=preset ...] [key=value ...]     (-m: a multirun sweep)
 
   Preset groups (group=preset; * = this app's default):
-    scenario        iid, paper, paper_aperture*, paper_blocked, paper_calibrated, paper_ends, paper_multiray
+    scenario        iid, paper, paper_aperture*, paper_blocked, paper_calibrated, paper_ends, paper_multiray, paper_network
     agent           ddpg, ddpg_paper, sumrate*, td3
     network         gnn*, large, paper, small
     budget          paper, quick*, smoke
