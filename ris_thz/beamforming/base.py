@@ -22,8 +22,8 @@ from ..channel.container import Channels, ChannelSizes
 from ..channel.random import make_generator
 from ..channel.ris_hardware import IDEAL, RISHardware
 from ..runtime import small_solve
-from ..system import (cascaded_channel, feasible_phases, normalize_power, project_unit_modulus, random_phases,
-                      sum_rate)
+from ..system import (cascaded_channel, feasible_phases, network_channel, normalize_power, project_unit_modulus,
+                      random_phases, sum_rate)
 
 Tensor = torch.Tensor
 
@@ -72,6 +72,9 @@ class Problem(ChannelSizes):
         generator: torch.Generator for every random draw of the solver.
         hardware: the RIS elements (:class:`~ris_thz.channel.ris_hardware.RISHardware`, from the channels):
             every phase set a solver evaluates or returns is what this hardware realises.
+        network: a RIS network's links (:class:`~ris_thz.channel.network.NetworkLinks`, user links times
+            sqrt(P_t)/sigma_n), else None (the chain H, g). With a network ``H = []``, ``num_hops`` / ``ris_elements``
+            count its R RISs and :meth:`h_eff` is :func:`ris_thz.system.network_channel`.
     """
 
     H: list[Tensor]
@@ -79,6 +82,15 @@ class Problem(ChannelSizes):
     w: Tensor
     generator: torch.Generator
     hardware: RISHardware = IDEAL
+    network: object = None
+
+    @property
+    def num_hops(self) -> int:
+        return len(self.H) if self.network is None else self.network.num_ris
+
+    @property
+    def ris_elements(self) -> list[int]:
+        return [H_i.shape[1] for H_i in self.H] if self.network is None else list(self.network.ris_elements)
 
     def feasible(self, phases: Sequence[Tensor]) -> list[Tensor]:
         """What the RIS realises for commanded ``phases`` (:func:`ris_thz.system.feasible_phases`)."""
@@ -86,6 +98,8 @@ class Problem(ChannelSizes):
 
     def h_eff(self, phases: Sequence[Tensor]) -> Tensor:
         """Normalised composite channel [B', K, M]; B' may be a multiple of B (restarts), see :meth:`repeat`."""
+        if self.network is not None:
+            return network_channel(self.network, self.w, phases)
         return cascaded_channel(self.H, self.g, self.w, phases)
 
     def repeat(self, restarts: int) -> "Problem":
@@ -93,14 +107,16 @@ class Problem(ChannelSizes):
         if restarts == 1:
             return self
         rep = lambda t: t.repeat(restarts, *([1] * (t.ndim - 1)))  # noqa: E731
-        return Problem([rep(h) for h in self.H], rep(self.g), rep(self.w), self.generator, self.hardware)
+        return Problem([rep(h) for h in self.H], rep(self.g), rep(self.w), self.generator, self.hardware,
+                       None if self.network is None else self.network.repeat(restarts))
 
     def repeat_interleave(self, copies: int) -> "Problem":
         """Stack ``copies`` copies per channel: index b * copies + j is copy j of channel b."""
         if copies == 1:
             return self
         rep = lambda t: t.repeat_interleave(copies, 0)  # noqa: E731
-        return Problem([rep(h) for h in self.H], rep(self.g), rep(self.w), self.generator, self.hardware)
+        return Problem([rep(h) for h in self.H], rep(self.g), rep(self.w), self.generator, self.hardware,
+                       None if self.network is None else self.network.repeat_interleave(copies))
 
     def direct_only(self) -> "Problem":
         """The same problem without RISs (only the direct links w)."""
@@ -294,10 +310,12 @@ def multistart_phases(problem: Problem, phases, phase_init: str, restarts: int, 
 # ---- registry ---------------------------------------------------------------------------------------
 SolverFn = Callable[..., dict]
 _REGISTRY: dict[str, SolverFn] = {}
+NETWORK_SOLVERS = {"zf_no_ris"}  # the solvers that take scenario.kind=network channels (the others design a chain)
 
 
-def register_solver(name: str) -> Callable[[SolverFn], SolverFn]:
-    """Decorator: make ``fn(problem, **options) -> dict`` selectable as ``solve(name, ...)``.
+def register_solver(name: str, network: bool = False) -> Callable[[SolverFn], SolverFn]:
+    """Decorator: make ``fn(problem, **options) -> dict`` selectable as ``solve(name, ...)``; ``network=True``: it
+    also takes RIS-network channels (``problem.network``, :data:`NETWORK_SOLVERS`).
 
     ``fn`` returns a dict with ``F`` [B, M, K] (normalised problem, any power; it is rescaled to P_t),
     ``phases`` (I tensors [B, N_i]), optional ``history`` ([T, B] normalised-problem sum rates or None),
@@ -308,6 +326,8 @@ def register_solver(name: str) -> Callable[[SolverFn], SolverFn]:
         if name in _REGISTRY:
             raise ValueError(f"name: solver {name!r} is already registered")
         _REGISTRY[name] = fn
+        if network:
+            NETWORK_SOLVERS.add(name)
         return fn
 
     return deco
@@ -358,7 +378,8 @@ def normalise(channels: Channels, power, noise_power, generator: torch.Generator
         H.append(H_i / rms.view(-1, 1, 1).to(H_i.dtype))
         lift = lift * rms
     g = channels.g * (scale * lift.to(w.dtype)).view(-1, 1, 1)
-    problem = Problem(H, g, w * scale.view(-1, 1, 1), generator, channels.ris_hardware)
+    problem = Problem(H, g, w * scale.view(-1, 1, 1), generator, channels.ris_hardware,
+                      None if channels.network is None else channels.network.scale_users(scale))
     return problem, P.sqrt()
 
 
@@ -407,6 +428,9 @@ def solve(
     fn = _get(name)
     if not isinstance(channels, Channels):
         raise ValueError(f"channels: expected ris_thz.channel.Channels, got {type(channels).__name__}")
+    if channels.network is not None and name not in NETWORK_SOLVERS:
+        raise ValueError(f"schemes: {name!r} designs a RIS chain; scenario.kind=network takes "
+                         f"{sorted(NETWORK_SOLVERS)}")
     allowed = solver_options(name)
     unknown = sorted(set(options) - set(allowed))
     if unknown:
@@ -430,15 +454,14 @@ def solve(
         if out.get("direct_only", False):  # zf_no_ris: the I = 0 system, channel w only
             h_eval = channels.w
         else:
-            h_eval = cascaded_channel(channels.H, channels.g, channels.w, phases)
+            h_eval = composite_channel(channels, phases)
         rate = sum_rate(h_eval, F, noise)
     history = out.get("history")
     history = rate.unsqueeze(0) if history is None else history
     info = dict(out.get("info", {}))
     if design_channels is not None:  # imperfect CSI: what the solver believes it reaches (on its estimate)
         with torch.no_grad():
-            h_design = design.w if out.get("direct_only", False) else cascaded_channel(design.H, design.g,
-                                                                                      design.w, phases)
+            h_design = design.w if out.get("direct_only", False) else composite_channel(design, phases)
             info["estimated_sum_rate"] = sum_rate(h_design, F, noise).detach()
     if cuda:
         torch.cuda.synchronize(channels.device)
@@ -453,6 +476,14 @@ def solve(
         name=name,
         info=info,
     )
+
+
+def composite_channel(channels: Channels, phases: Sequence[Tensor]) -> Tensor:
+    """h [B, K, M] of ``channels`` at ``phases``: :func:`ris_thz.system.network_channel` for a RIS network,
+    :func:`ris_thz.system.cascaded_channel` for a chain."""
+    if channels.network is not None:
+        return network_channel(channels.network, channels.w, phases)
+    return cascaded_channel(channels.H, channels.g, channels.w, phases)
 
 
 def best_of_restarts(values: Tensor, restarts: int) -> tuple[Tensor, Tensor]:

@@ -15,7 +15,7 @@ import torch
 from ..system import sum_rate
 from .alignment import user_alignment
 from .ao import alternating_optimisation
-from .base import Problem, initial_phases, ones_phases, register_solver
+from .base import Problem, initial_phases, ones_phases, register_solver, rzf_normalised
 from .linear import _require_zf_feasible, closed_form_name, mrt, rzf, zf, zf_water_filling
 from .maxmin import maxmin_precoder
 from .nullspace import method1_precoder
@@ -64,6 +64,22 @@ def _zf_no_ris(problem: Problem) -> dict:
     F = zf(w, 1.0)
     theta = ones_phases(problem.batch_size, problem.ris_elements, w.dtype, w.device)
     out = _fixed(F, theta, info={"channel": "direct"})
+    out["direct_only"] = True
+    return out
+
+
+@register_solver("wmmse_no_ris", network=True)
+def _wmmse_no_ris(problem: Problem, max_iters: int = 200, tol: float = 1e-7) -> dict:
+    """The RIS-less system with the strongest precoder: WMMSE (Shi et al. 2011) on the direct links w only, from
+    RZF. Any K, and users without a direct link (w_k = 0, e.g. behind an obstacle of a RIS network) are allowed:
+    they get rate 0 (a channel where every w_k = 0 gets F = 0)."""
+    w = problem.w
+    F0 = rzf_normalised(w)
+    F, _ = wmmse(w, 1.0, 1.0, F0=F0, max_iters=max_iters, tol=tol)
+    ok = torch.isfinite(F).all(-1).all(-1)
+    F = torch.where(ok.view(-1, 1, 1), F, F0)
+    out = _fixed(F, ones_phases(problem.batch_size, problem.ris_elements, w.dtype, w.device),
+                 info={"channel": "direct"})
     out["direct_only"] = True
     return out
 

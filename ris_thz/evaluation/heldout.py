@@ -12,8 +12,7 @@ import math
 
 from ..channel import Channels, make_generator, sample_channels, tx_power_w
 from ..channel.config import ScenarioConfig, as_scenario_config
-from ..beamforming.base import ones_phases
-from ..system import cascaded_channel
+from ..beamforming.base import composite_channel, ones_phases
 
 MIN_SNR_DB = -70.0  # below: rates < 1e-7 bit/s/Hz (float32 resolution) and WMMSE / AO break down (NaN at ~-76 dB)
 
@@ -52,8 +51,9 @@ def check_channel_range(channels: Channels, scenario: ScenarioConfig) -> None:
     scenario = as_scenario_config(scenario)
     if scenario.kind == "iid":
         return
-    theta = ones_phases(channels.batch_size, channels.ris_elements, channels.w.dtype, channels.device)
-    h = cascaded_channel(channels.H, channels.g, channels.w, theta).to(torch.complex128)
+    sizes = channels.ris_elements if channels.network is None else channels.network.ris_elements
+    theta = ones_phases(channels.batch_size, sizes, channels.w.dtype, channels.device)
+    h = composite_channel(channels, theta).to(torch.complex128)
     gain = h.abs().square().flatten(1).amax(-1) * tx_power_w(scenario) / channels.noise_tensor().double()
     worst = float(gain.min())
     if not math.isfinite(worst) or worst <= 10.0 ** (MIN_SNR_DB / 10.0):
