@@ -251,12 +251,20 @@ def route_single(problem: Problem) -> dict:
             "info": _route_info(routes, gain)}
 
 
+POLISH_ITERS = 200  # WMMSE iterations after the ascent (the ascent's own polish is 50)
+
+
 def _refine(problem: Problem, phases: list[Tensor], iters: int, precoder: str) -> dict:
     """Joint refinement of phases and precoder on the exact model from ``phases`` (:func:`.rcg.riemannian_ascent`,
-    one start, never below it; then a WMMSE polish of the precoder). No theta = 1 floor: its ZF precoder is
+    one start, never below it), then the precoder polished by WMMSE to convergence (:data:`POLISH_ITERS`). No theta = 1 floor: its ZF precoder is
     singular where a user receives nothing (a user behind an obstacle whom no RIS reaches), which RZF is not."""
-    return riemannian_ascent(problem, phases=phases, restarts=1, max_iters=int(iters), precoder=precoder,
-                             theta_one_floor=False)
+    out = riemannian_ascent(problem, phases=phases, restarts=1, max_iters=int(iters), precoder=precoder,
+                            theta_one_floor=False)
+    h = problem.h_eff(out["phases"])
+    F, history = wmmse(h, 1.0, 1.0, F0=out["F"], max_iters=POLISH_ITERS)  # monotone from the ascent's F
+    better = history[-1] > history[0]
+    out["F"] = torch.where(better.view(-1, 1, 1), F, out["F"])
+    return out
 
 
 def _check_options(candidates: int, refine_iters: int) -> None:

@@ -1,0 +1,114 @@
+"""Coverage of a RIS network: the share of users served at >= a throughput threshold, against the number of
+deployed RISs R, for the schemes of a network (no RIS, the best fixed chain, the routers), and the hop counts of
+the routes they choose.
+
+    python -m ris_thz.experiments.routing --ris 1 2 4 8 --channels 16 --out runs/routing
+
+For every R the scenario ``paper_network`` (its room, users and RIS element model; ``--users``, ``--antennas``,
+``--elements`` set K, M, N) is sampled once with ``--seed`` and every scheme solves the same channels
+(:func:`ris_thz.beamforming.solve`); per user its rate R_k (eq. sys_6 summands, on the exact network channel
+:func:`ris_thz.system.network_channel`) times the bandwidth is its throughput. Writes ``coverage.csv`` (one row
+per R x scheme x channel x user: throughput, hops) atomically and prints the summary table (coverage share, mean
+sum rate, hop histogram, solve time per channel).
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import dataclasses
+from pathlib import Path
+
+import torch
+
+from ..beamforming import solve
+from ..beamforming.base import composite_channel
+from ..channel import ScenarioConfig, make_generator, sample_channels
+from ..channel.network import NetworkConfig
+from ..rundir import atomic_path
+from ..system import user_rates
+
+SCHEMES = ("wmmse_no_ris", "fixed_chain", "route_single", "route")
+FIELDS = ["num_ris", "scheme", "channel", "user", "throughput_gbps", "hops", "solve_time_ms"]
+
+
+def network_scenario(num_ris: int, users: int = 4, antennas: int = 8, elements: int = 64) -> ScenarioConfig:
+    """``scenario=paper_network`` (conf/scenario/paper_network.yaml) with R = ``num_ris`` RISs."""
+    return ScenarioConfig(name="paper_network", kind="network", users=users, antennas=antennas,
+                          ris_elements=elements, element_model="aperture", user_layout="cell", cell_min_m=2.0,
+                          cell_max_m=20.0, user_spread_m=3.5,
+                          network=NetworkConfig(layout="walls", num_ris=num_ris, obstacles=[[10.0, -4.0, 10.0, 1.0]]))
+
+
+def coverage_rows(num_ris: int, num_channels: int, seed: int = 1234, schemes=SCHEMES, solver_options=None,
+                  **sizes) -> list[dict]:
+    """One row per scheme x channel x user at R = ``num_ris`` (module doc)."""
+    cfg = network_scenario(num_ris, **sizes)
+    channels = sample_channels(cfg, int(num_channels), generator=make_generator(int(seed)))
+    noise = channels.noise_tensor()
+    rows = []
+    for scheme in schemes:
+        bf = solve(scheme, channels, power=cfg.tx_power_w, seed=int(seed), **(solver_options or {}).get(scheme, {}))
+        h = channels.w if bf.info.get("channel") == "direct" else composite_channel(channels, bf.phases)
+        gbps = user_rates(h, bf.F, noise) * cfg.bandwidth_hz / 1e9  # [B, K]
+        hops = bf.info.get("hops", torch.zeros_like(gbps, dtype=torch.long))
+        ms = 1e3 * bf.time_per_channel_s
+        for b in range(gbps.shape[0]):
+            for k in range(gbps.shape[1]):
+                rows.append({"num_ris": num_ris, "scheme": scheme, "channel": b, "user": k,
+                             "throughput_gbps": float(gbps[b, k]), "hops": int(hops[b, k]), "solve_time_ms": ms})
+    return rows
+
+
+def summary(rows: list[dict], threshold_gbps: float = 1.0) -> list[dict]:
+    """Per (R, scheme): coverage share (users >= ``threshold_gbps``), mean sum throughput over the channels (Gbps),
+    hop histogram {hops: users}, ms per channel."""
+    out = {}
+    for r in rows:
+        e = out.setdefault((r["num_ris"], r["scheme"]), {"num_ris": r["num_ris"], "scheme": r["scheme"], "users": 0,
+                                                          "covered": 0, "total_gbps": 0.0, "channels": set(),
+                                                          "hops": {}, "ms": r["solve_time_ms"]})
+        e["users"] += 1
+        e["covered"] += r["throughput_gbps"] >= threshold_gbps
+        e["total_gbps"] += r["throughput_gbps"]
+        e["channels"].add(r["channel"])
+        e["hops"][r["hops"]] = e["hops"].get(r["hops"], 0) + 1
+    return [{"num_ris": e["num_ris"], "scheme": e["scheme"], "coverage": e["covered"] / e["users"],
+             "mean_sum_gbps": e["total_gbps"] / len(e["channels"]), "hops": dict(sorted(e["hops"].items())),
+             "ms_per_channel": e["ms"]} for e in out.values()]
+
+
+def write_csv(path: Path, rows: list[dict]) -> None:
+    with atomic_path(path) as tmp:
+        with open(tmp, "w", newline="") as f:
+            writer = csv.DictWriter(f, fieldnames=FIELDS)
+            writer.writeheader()
+            writer.writerows(rows)
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--ris", type=int, nargs="+", default=[1, 2, 4, 8], help="R values")
+    parser.add_argument("--channels", type=int, default=16)
+    parser.add_argument("--seed", type=int, default=1234)
+    parser.add_argument("--users", type=int, default=4)
+    parser.add_argument("--antennas", type=int, default=8)
+    parser.add_argument("--elements", type=int, default=64)
+    parser.add_argument("--out", default="runs/routing")
+    args = parser.parse_args(argv)
+    torch.set_num_threads(1)
+    rows = []
+    for R in args.ris:
+        rows += coverage_rows(R, args.channels, args.seed, users=args.users, antennas=args.antennas,
+                              elements=args.elements)
+    write_csv(Path(args.out) / "coverage.csv", rows)
+    print(f"{'R':>3} {'scheme':<14} {'coverage >= 1 Gbps':>19} {'sum [Gbps]':>11} {'ms/ch':>8}  hops: users")
+    for e in summary(rows):
+        print(f"{e['num_ris']:>3} {e['scheme']:<14} {e['coverage']:>19.3f} {e['mean_sum_gbps']:>11.1f} "
+              f"{e['ms_per_channel']:>8.0f}  {e['hops']}")
+    print(f"\nrows: {Path(args.out) / 'coverage.csv'}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
