@@ -168,6 +168,9 @@ def test_wmmse_without_ris_serves_the_direct_links_only():
     rates = user_rates(ch.w, out.F, ch.noise_tensor())
     assert torch.allclose(rates.sum(-1), out.sum_rate)
     assert bool((rates[~ch.network.direct_visible] == 0).all())  # no direct link: no rate without a RIS
+    assert not bool(ch.network.direct_visible.all())
+    with pytest.raises(ValueError, match="wmmse_no_ris"):  # zero forcing a blocked user is singular
+        solve("zf_no_ris", ch, power=10.0)
     # with every direct link present it is the WMMSE precoder of the RIS-less chain system
     chain = sample_channels(ScenarioConfig(num_hops=0, users=3, antennas=4), 4, generator=make_generator(0))
     assert torch.allclose(solve("wmmse_no_ris", chain, power=10.0).sum_rate, solve("wmmse", chain, power=10.0).sum_rate,

@@ -61,6 +61,9 @@ def _zf_no_ris(problem: Problem) -> dict:
     if not bool((w != 0).any((-2, -1)).all()):
         raise ValueError("w: zf_no_ris needs a direct BS-user link, got w = 0 (e.g. scenario.direct_link=false, "
                          "where the RIS-less system has sum rate 0)")
+    if not bool((w != 0).any(-1).all()):
+        raise ValueError("w: zf_no_ris needs every user's direct link (zero forcing a user with w_k = 0 is "
+                         "singular), got a blocked one; use wmmse_no_ris (any blockage)")
     F = zf(w, 1.0)
     theta = ones_phases(problem.batch_size, problem.ris_elements, w.dtype, w.device)
     out = _fixed(F, theta, info={"channel": "direct"})
