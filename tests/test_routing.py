@@ -181,7 +181,8 @@ def test_coverage_rows_are_the_solvers_user_rates(tmp_path):
     from ris_thz.experiments import routing as cov
 
     opts = {"route": {"refine_iters": 10}, "fixed_chain": {"refine_iters": 10}}
-    rows = cov.coverage_rows(2, 2, seed=5, solver_options=opts, users=3, antennas=4, elements=16)
+    kept = {}
+    rows = cov.coverage_rows(2, 2, seed=5, solver_options=opts, keep=kept, users=3, antennas=4, elements=16)
     assert len(rows) == len(cov.SCHEMES) * 2 * 3
     ch = sample_channels(cov.network_scenario(2, users=3, antennas=4, elements=16), 2, generator=make_generator(5))
     for scheme in ("route", "wmmse_no_ris"):
@@ -194,4 +195,7 @@ def test_coverage_rows_are_the_solvers_user_rates(tmp_path):
     assert table[(2, "route")]["coverage"] == pytest.approx(share)
     assert sum(table[(2, "route")]["hops"].values()) == 6
     cov.write_csv(tmp_path / "c.csv", rows)
+    pytest.importorskip("matplotlib")
+    assert cov.plot_routing(cov.summary(rows), kept, tmp_path / "c.png").stat().st_size > 0
+    assert kept["routes"]["route"].shape == (2, 3, 2)
     assert (tmp_path / "c.csv").read_text().splitlines()[0].split(",") == cov.FIELDS
