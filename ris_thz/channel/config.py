@@ -11,6 +11,7 @@ from typing import Optional
 
 from .io import ChannelSetConfig
 from .raytrace.config import RaytraceConfig
+from .network import NetworkConfig
 
 
 @dataclass
@@ -29,7 +30,7 @@ class ScenarioConfig:
     """One channel distribution. Units: Hz, m, W, dB as the names say."""
 
     name: str = "paper"
-    kind: str = "geometric"  # geometric (THz physics) | iid (unit path loss, CN(0,1) links, given SNR) | file (a channel-set file, scenario.path) | raytraced (Sionna RT, scenario.raytrace)
+    kind: str = "geometric"  # geometric (THz physics, a RIS chain) | iid (unit path loss, CN(0,1) links, given SNR) | network (R RISs deployed as a graph, scenario.network) | file (a channel-set file, scenario.path) | raytraced (Sionna RT, scenario.raytrace)
     path: Optional[str] = None  # file: the channel-set file to read (ris_thz.channel.io); raytraced: its cache file (null: runs/.cache/raytrace/<config hash>.npz)
     channel_set: ChannelSetConfig = field(default_factory=ChannelSetConfig)  # file / raytraced: the train / held-out split of the file
     raytrace: RaytraceConfig = field(default_factory=RaytraceConfig)  # raytraced only: scene, device positions, tracer options
@@ -103,6 +104,8 @@ class ScenarioConfig:
     # in [-80, 80]: a tilted surface must steer (by ~2 x tilt) instead of acting as a specular mirror (beam
     # squint grows with the steering angle). 0 = as before.
     ris_tilt_deg: float = 0.0
+    # kind=network only: the RIS deployment, its links and the signal model's reflections (ris_thz.channel.network)
+    network: NetworkConfig = field(default_factory=NetworkConfig)
 
 
 def as_scenario_config(cfg, **changes) -> ScenarioConfig:
