@@ -47,8 +47,11 @@ figures: $(VENV)/.installed  ## the paper's six figures at quick scale, PNG + CS
 scenario-plot: $(VENV)/.installed  ## top view of a scenario as PNG
 	$(PY) -m ris_thz.channel.plot $(ARGS)
 
-dashboard: $(VENV)/.installed  ## TensorBoard over runs/ on http://localhost:6006
-	$(VENV)/bin/tensorboard --logdir runs --host 127.0.0.1 --port 6006
+# make dashboard SWEEP=<sweep dir>: one sweep (SWEEP=last: the newest under runs/multirun); default: all of runs/
+DASHBOARD_DIR = $(if $(SWEEP),$(if $(filter last,$(SWEEP)),$(lastword $(sort $(wildcard runs/multirun/*/*))),$(SWEEP)),runs)
+dashboard: $(VENV)/.installed  ## TensorBoard on http://localhost:6006 over runs/, or one sweep's jobs side by side: SWEEP=<dir>|last
+	@test -d "$(DASHBOARD_DIR)" || { echo "error: SWEEP: no such dir: '$(DASHBOARD_DIR)'" >&2; exit 2; }
+	$(VENV)/bin/tensorboard --logdir "$(DASHBOARD_DIR)" --host 127.0.0.1 --port 6006
 
 clean:
 	rm -rf $(VENV) .pytest_cache

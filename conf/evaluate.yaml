@@ -32,4 +32,4 @@ hydra:
     dir: runs/evaluate/${now:%Y-%m-%d}/${now:%H-%M-%S}${prefix_nonempty:${hydra.job.override_dirname}}
   sweep:
     dir: runs/multirun/evaluate/${now:%Y-%m-%d}/${now:%H-%M-%S}
-    subdir: ${hydra.job.num}_${hydra.job.override_dirname}
+    subdir: ${hydra.job.num}${prefix_nonempty:${hydra.job.override_dirname}}  # <n>_<overrides>, long lists cut + hashed

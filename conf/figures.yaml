@@ -61,4 +61,4 @@ hydra:
     dir: runs/figures/${now:%Y-%m-%d}
   sweep:
     dir: runs/multirun/figures/${now:%Y-%m-%d}/${now:%H-%M-%S}
-    subdir: ${hydra.job.num}_${hydra.job.override_dirname}
+    subdir: ${hydra.job.num}${prefix_nonempty:${hydra.job.override_dirname}}  # <n>_<overrides>, long lists cut + hashed

@@ -910,12 +910,20 @@ def structured_config(container: dict) -> DictConfig:
     return cfg
 
 
+def hpo_job_number(first: int, *, _root_) -> int:
+    """A multirun job's number counted from ``first`` (``hydra.job.num`` + first)."""
+    return int(first) + int(_root_.hydra.job.num)
+
+
 def register_configs() -> None:
     from hydra.core.config_store import ConfigStore
 
     # run dirs: "<time>_<overrides>", or just "<time>" when nothing was overridden
     if not OmegaConf.has_resolver("prefix_nonempty"):
         OmegaConf.register_new_resolver("prefix_nonempty", run_dir_suffix)
+    # a resumed Optuna search numbers its jobs from its study's next trial (ris_thz.hpo.prepare_study)
+    if not OmegaConf.has_resolver("hpo_job_number"):
+        OmegaConf.register_new_resolver("hpo_job_number", hpo_job_number)
     cs = ConfigStore.instance()
     cs.store(name="train_schema", node=TrainConfig)
     cs.store(name="evaluate_schema", node=EvaluateConfig)

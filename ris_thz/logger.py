@@ -5,7 +5,11 @@
 * wandb: ``wandb.init(mode=logger.mode, dir=<runs>/wandb, reinit="finish_previous")`` and ``finish()`` at the end
   of the job. ``mode`` is passed as a wandb kwarg (offline by default: no account, no network; ``wandb sync``
   later). Unlike torchrl's ``WandbLogger(offline=True)`` this works for every job of a same-process multirun.
-* tensorboard: ``torch.utils.tensorboard.SummaryWriter(<run dir>/tensorboard)``; ``make dashboard`` serves runs/.
+  The jobs of a multirun share a wandb group (``group``: the sweep dir), and :func:`wandb_sweep_summary` adds a
+  run of that group holding the sweep's summary table.
+* tensorboard: ``torch.utils.tensorboard.SummaryWriter(<run dir>/tensorboard)``; ``make dashboard`` serves runs/
+  (``SWEEP=<sweep dir>``: one sweep). :meth:`MetricsLogger.log_hparams` makes the run one row of TensorBoard's
+  HParams view (its parameters and final metrics), so the jobs of a sweep sit side by side there.
 """
 
 from __future__ import annotations
@@ -17,12 +21,13 @@ from typing import Any
 
 BACKENDS = ("csv", "wandb", "tensorboard")
 WANDB_MODES = ("offline", "online", "disabled")
+HPARAM_METRIC_PREFIX = "hparams/"  # the scalar tags of the HParams view's metric columns
 
 
 class MetricsLogger:
     def __init__(self, run_dir: str | Path, fields: list[str], *, backend: str = "csv", project: str = "ris_thz",
                  mode: str = "offline", run_name: str | None = None, config: dict | None = None,
-                 resume_step: int | None = None):
+                 resume_step: int | None = None, group: str | None = None):
         if backend not in BACKENDS:
             raise ValueError(f"logger.backend: expected one of {list(BACKENDS)}, got {backend!r}")
         if backend == "wandb" and mode not in WANDB_MODES:
@@ -35,7 +40,7 @@ class MetricsLogger:
         self._wandb = None
         self._tb = None
         if backend == "wandb":
-            self._wandb = self._start_wandb(project, mode, run_name, config)
+            self._wandb = self._start_wandb(project, mode, run_name, config, group)
         elif backend == "tensorboard":
             from torch.utils.tensorboard import SummaryWriter
 
@@ -55,24 +60,13 @@ class MetricsLogger:
         self._file.flush()
 
     # ---- wandb -----------------------------------------------------------------------------------------
-    def _start_wandb(self, project: str, mode: str, run_name: str | None, config: dict | None):
+    def _start_wandb(self, project: str, mode: str, run_name: str | None, config: dict | None,
+                     group: str | None):
         import wandb
 
-        runs_root = self._runs_root()
-        os.environ.setdefault("WANDB_DIR", str(runs_root / "wandb"))
-        os.environ.setdefault("WANDB_CACHE_DIR", str(runs_root / ".cache" / "wandb"))
-        os.environ.setdefault("WANDB_CONFIG_DIR", str(runs_root / ".cache" / "wandb-config"))
-        wandb_dir = Path(os.environ["WANDB_DIR"])
-        wandb_dir.mkdir(parents=True, exist_ok=True)
+        wandb_dir = wandb_dirs(self.run_dir)
         return wandb.init(project=project, name=run_name, dir=str(wandb_dir), mode=mode, config=config,
-                          reinit="finish_previous")
-
-    def _runs_root(self) -> Path:
-        """The enclosing ``runs`` folder of the run dir (else the run dir itself)."""
-        for parent in [self.run_dir, *self.run_dir.parents]:
-            if parent.name == "runs":
-                return parent
-        return self.run_dir
+                          group=group, job_type="train" if group else None, reinit="finish_previous")
 
     # ---- api ---------------------------------------------------------------------------------------------
     def log(self, row: dict[str, Any]) -> None:
@@ -95,6 +89,25 @@ class MetricsLogger:
             for k, v in values.items():
                 self._tb.add_scalar(f"eval/{k}", v, 0)
 
+    def log_hparams(self, params: dict[str, Any], metrics: dict[str, float]) -> None:
+        """The run's parameters and final metrics: one row of TensorBoard's HParams view (the metrics also as
+        scalars ``hparams/<name>``, which its columns read); wandb: the metrics in the run's summary (its
+        config holds the parameters)."""
+        if self._wandb is not None:
+            self._wandb.summary.update(dict(metrics))
+        if self._tb is None:
+            return
+        from torch.utils.tensorboard.summary import hparams
+
+        values = {k: v if isinstance(v, (bool, int, float, str)) else str(v) for k, v in params.items()}
+        tags = {f"{HPARAM_METRIC_PREFIX}{k}": float(v) for k, v in metrics.items()}
+        writer = self._tb._get_file_writer()
+        for proto in hparams(values, tags):  # experiment, session start, session end
+            writer.add_summary(proto)
+        for tag, v in tags.items():
+            self._tb.add_scalar(tag, v, 0)
+        self._tb.flush()
+
     def close(self) -> None:
         if not self._file.closed:
             self._file.close()
@@ -110,3 +123,42 @@ class MetricsLogger:
 
     def __exit__(self, *exc):
         self.close()
+
+
+def runs_root(path: str | Path) -> Path:
+    """The enclosing ``runs`` folder of ``path`` (else ``path`` itself)."""
+    path = Path(path)
+    for parent in [path, *path.parents]:
+        if parent.name == "runs":
+            return parent
+    return path
+
+
+def wandb_dirs(path: str | Path) -> Path:
+    """wandb's dirs below the ``runs`` folder around ``path`` (unless the environment names them); the run dir."""
+    root = runs_root(path)
+    os.environ.setdefault("WANDB_DIR", str(root / "wandb"))
+    os.environ.setdefault("WANDB_CACHE_DIR", str(root / ".cache" / "wandb"))
+    os.environ.setdefault("WANDB_CONFIG_DIR", str(root / ".cache" / "wandb-config"))
+    wandb_dir = Path(os.environ["WANDB_DIR"])
+    wandb_dir.mkdir(parents=True, exist_ok=True)
+    return wandb_dir
+
+
+def wandb_sweep_summary(sweep_dir: str | Path, rows: list[dict[str, Any]], counts: dict[str, int], *,
+                        project: str = "ris_thz", mode: str = "offline") -> None:
+    """One wandb run in the sweep's group (the sweep dir, as its jobs') holding the sweep summary: a table
+    ``sweep_summary`` (one row per job) and the job counts by status in its summary."""
+    import wandb
+
+    if mode not in WANDB_MODES:
+        raise ValueError(f"logger.mode: expected one of {list(WANDB_MODES)}, got {mode!r}")
+    columns = list(dict.fromkeys(k for r in rows for k in r))
+    data = [[r.get(c, "") for c in columns] for r in rows]
+    run = wandb.init(project=project, name=f"{Path(sweep_dir).name}_summary", dir=str(wandb_dirs(sweep_dir)),
+                     mode=mode, group=str(sweep_dir), job_type="sweep_summary", reinit="finish_previous")
+    try:
+        run.log({"sweep_summary": wandb.Table(columns=columns, data=data, allow_mixed_types=True)})
+        run.summary.update({f"jobs_{status}": n for status, n in counts.items()})
+    finally:
+        run.finish()

@@ -143,6 +143,27 @@ def hydra_run_dir(default: str | Path = "runs/latest") -> Path:
         return Path(default)
 
 
+def job_number(job_dir: str | Path) -> int:
+    """The job number a multirun job dir's name starts with (``<num>_<overrides>``); sys.maxsize for another."""
+    head = Path(job_dir).name.split("_", 1)[0]
+    return int(head) if head.isdigit() else sys.maxsize
+
+
+def multirun_job() -> tuple[Path, list[str]] | None:
+    """(the sweep dir, this job's command-line overrides) of a Hydra multirun job; None for a single run or
+    outside @hydra.main. The overrides are the job's own (a sweep's swept values included)."""
+    try:
+        from hydra.core.hydra_config import HydraConfig
+        from hydra.types import RunMode
+
+        hc = HydraConfig.get()
+        if hc.mode != RunMode.MULTIRUN:
+            return None
+        return Path(str(hc.sweep.dir)), [str(o) for o in hc.overrides.task]
+    except (ValueError, ImportError, AttributeError):
+        return None
+
+
 # ---- one run per dir: the refusal and the lock -------------------------------------------------------------
 LOCK_NAME = ".lock"  # held (flock) by the process that owns the run dir, for the run's life; holds its PID
 # what makes a dir "hold a run": a later run into it is refused unless overwrite=true (resume= continues it)
@@ -752,6 +773,9 @@ def one_line(text: str) -> str:
 
 # ---- Hydra's own errors ------------------------------------------------------------------------------------
 _OMEGACONF_TYPES = {"Integer": "an integer", "Float": "a number", "Boolean": "true or false", "String": "a string"}
+# the Hydra plugins behind config options this project names, and the extra that installs each
+PLUGIN_EXTRAS = {"hydra/sweeper/optuna": "hpo", "hydra/launcher/ray": "ray", "hydra/launcher/joblib": "launchers",
+                 "hydra/launcher/submitit_local": "launchers", "hydra/launcher/submitit_slurm": "launchers"}
 
 
 def _unknown_key_line(key: str, text: str, known_keys: Callable[[str], list[str]] | None) -> str:
@@ -778,9 +802,11 @@ def hydra_error_line(err: BaseException, known_keys: Callable[[str], list[str]] 
     if isinstance(err, MissingConfigException):
         group, _, name = str(err.missing_cfg_file or "").rpartition("/")
         options = [str(o) for o in err.options or [] if not str(o).endswith("_schema")]  # not the ConfigStore's
+        extra = PLUGIN_EXTRAS.get(f"{group}/{name}")
+        hint = f" (a Hydra plugin: pip install 'ris_thz[{extra}]')" if extra else ""
         if group and options:
-            return f"{group}: no option {name!r}; available: {', '.join(options)}"
-        return one_line(str(err))
+            return f"{group}: no option {name!r}; available: {', '.join(options)}{hint}"
+        return one_line(str(err)) + hint
     if isinstance(err, OverrideParseException):
         return f"{err.override}: cannot parse this override ({one_line(err.message)})"
     cause = err.__cause__ if isinstance(err, HydraException) else err

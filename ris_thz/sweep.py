@@ -19,12 +19,14 @@ from __future__ import annotations
 import csv
 import io
 import json
-import math
 import sys
 from pathlib import Path
 from typing import Any
 
-from .rundir import EXIT_SWEEP_FAILED, FAILED_NAME, LAST_SWEEP, write_json_atomic, write_text_atomic
+from .evaluation.summary import key_metrics
+from .hpo import REQUEUED, trial_columns
+from .logger import wandb_sweep_summary
+from .rundir import EXIT_SWEEP_FAILED, FAILED_NAME, LAST_SWEEP, job_number, write_json_atomic, write_text_atomic
 
 __all__ = ["EXIT_SWEEP_FAILED", "SweepSummary", "job_row", "key_metrics", "write_sweep_summary"]
 
@@ -39,36 +41,6 @@ def _overrides(job_dir: Path) -> list[str]:
         return [str(o) for o in OmegaConf.load(job_dir / ".hydra" / "overrides.yaml")]
     except Exception:  # noqa: BLE001  (no or unreadable overrides file)
         return []
-
-
-def _finite(x) -> bool:
-    return isinstance(x, (int, float)) and not isinstance(x, bool) and math.isfinite(x)
-
-
-def key_metrics(summary: dict) -> dict[str, float]:
-    """The numbers a sweep table shows from a job's ``summary.json``: a training run's single action, result
-    and ratios (to the best classical scheme, AO, random search, theta = 1); an evaluation's mean sum rate per
-    scheme at its first distance."""
-    out: dict[str, float] = {}
-    label = summary.get("label")
-    schemes = summary.get("schemes") or {}
-    if label and label in schemes:  # a training run
-        out["mean_sum_rate"] = schemes[label].get("mean_sum_rate")
-        single = summary.get("policy_single_action") or {}
-        out["single_action_sum_rate"] = single.get("mean_sum_rate")
-        for scheme, ratio in (single.get("ratio_to") or {}).items():
-            out[f"single_action_ratio_to_{scheme}"] = ratio
-        out["ratio_to_best_classical"] = summary.get("ratio_to_best_classical")
-        out["ratio_to_random_search"] = summary.get("ratio_to_random_search")
-        out["ratio_to_theta_one"] = (summary.get("theta_one") or {}).get("ratio")
-        out["train_seconds"] = (summary.get("train") or {}).get("seconds_this_session")
-    else:  # an evaluation: rows of {distance_m, scheme, mean_sum_rate, ...}; the first distance's
-        rows = summary.get("summary") or []
-        first = rows[0].get("distance_m") if rows and isinstance(rows[0], dict) else None
-        for row in rows:
-            if isinstance(row, dict) and row.get("distance_m") == first:
-                out[f"{row.get('scheme')}_mean_sum_rate"] = row.get("mean_sum_rate")
-    return {k: float(v) for k, v in out.items() if _finite(v)}
 
 
 def job_row(job_dir: Path) -> dict[str, Any]:
@@ -95,23 +67,25 @@ def job_row(job_dir: Path) -> dict[str, Any]:
 
 def job_dirs(sweep_dir: Path) -> list[Path]:
     """The sweep's job dirs (those with Hydra's ``.hydra/``), in job-number order."""
-    dirs = [p.parent.parent for p in Path(sweep_dir).glob("*/.hydra/overrides.yaml")]
-
-    def number(p: Path):
-        head = p.name.split("_", 1)[0]
-        return (int(head), p.name) if head.isdigit() else (sys.maxsize, p.name)
-
-    return sorted(dirs, key=number)
+    dirs = [p.parent for p in Path(sweep_dir).glob("*/.hydra") if p.is_dir()]  # a job killed early has no overrides.yaml
+    return sorted(dirs, key=lambda p: (job_number(p), p.name))
 
 
 def write_sweep_summary(sweep_dir: str | Path) -> dict[str, Any]:
-    """Write ``sweep_summary.csv`` / ``.json`` into ``sweep_dir``; returns {rows, counts, path}."""
+    """Write ``sweep_summary.csv`` / ``.json`` into ``sweep_dir``; returns {rows, counts, path}. An Optuna search
+    (:mod:`ris_thz.hpo`) adds each job's trial number, state, value and parameters (``param:<key>``)."""
     sweep_dir = Path(sweep_dir)
-    rows = [job_row(d) for d in job_dirs(sweep_dir)]
+    dirs = job_dirs(sweep_dir)
+    rows = [job_row(d) for d in dirs]
+    trials = trial_columns(sweep_dir)
+    for d, row in zip(dirs, rows):
+        row.update(trials.get(job_number(d), {}))
     fixed = ["job", "overrides", "status", "exit_code", "error"]
-    metrics = sorted({k for r in rows for k in r} - set(fixed))
+    trial = [k for k in ("trial", "trial_state", "value") if any(k in r for r in rows)]
+    trial += sorted({k for r in rows for k in r if k.startswith("param:")})
+    metrics = sorted({k for r in rows for k in r} - set(fixed) - set(trial))
     buf = io.StringIO()
-    writer = csv.DictWriter(buf, fieldnames=fixed + metrics, restval="")
+    writer = csv.DictWriter(buf, fieldnames=fixed + trial + metrics, restval="")
     writer.writeheader()
     writer.writerows(rows)
     counts: dict[str, int] = {}
@@ -143,7 +117,16 @@ class SweepSummary(Callback):
         except OSError as err:
             print(f"warning: sweep summary not written: {err}", file=sys.stderr)
             return
-        failed = sum(n for status, n in result["counts"].items() if status != "ok")
+        from omegaconf import OmegaConf
+
+        if OmegaConf.select(config, "logger.backend") == "wandb":  # the table beside the jobs, in their group
+            try:
+                wandb_sweep_summary(sweep_dir, result["rows"], result["counts"],
+                                    project=str(OmegaConf.select(config, "logger.project", default="ris_thz")),
+                                    mode=str(OmegaConf.select(config, "logger.mode", default="offline")))
+            except Exception as err:  # noqa: BLE001  (the csv / json summary stands; wandb is a view of it)
+                print(f"warning: sweep summary not logged to wandb: {err}", file=sys.stderr)
+        failed = sum(n for status, n in result["counts"].items() if status not in ("ok", REQUEUED))
         LAST_SWEEP.update(failed=failed, path=str(result["path"]))  # the CLI turns it into the exit code
         counts = ", ".join(f"{n} {status}" for status, n in sorted(result["counts"].items()))
         print(f"sweep: {len(result['rows'])} jobs ({counts}) -> {result['path']}",

@@ -22,7 +22,8 @@ APPS = {"ris_thz.train", "ris_thz.evaluate", "ris_thz.figures"}  # python -m ris
 # (channel.plot has a __main__ too, but it is the channel layer's drawing tool, used by the figures.)
 LEVELS = {"channel": 0, "system": 1, "beamforming": 2, "envs": 2.5, "agents": 3, "config": 4, "preflight": 4.5,
           "evaluation": 5, "training": 6, "experiments": 7,
-          "sweep": 8}  # preflight: memory estimates from a config; sweep: the apps' multirun summary (a Hydra callback)
+          "sweep": 8, "hpo": 8}  # preflight: memory estimates from a config; sweep: the apps' multirun summary (a Hydra
+# callback); hpo: the Optuna study of a search (resume, report; a Hydra callback)
 
 
 def module_name(path: Path) -> str:

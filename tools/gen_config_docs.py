@@ -63,7 +63,8 @@ APP_TEXT = {
 NODES = {"scenario", "env", "agent", "network", "budget", "logger", "csi", "figure"}  # nested, documented apart
 SHORT_KEYS = [f.name for f in dataclasses.fields(rc.PaperKnobs)]
 # the groups a user picks from, in the order the reference shows them
-GROUPS = ["scenario", "agent", "network", "budget", "env", "logger", "experiment", "hydra/launcher"]
+GROUPS = ["scenario", "agent", "network", "budget", "env", "logger", "experiment", "hpo", "hydra/launcher"]
+ADDED = ("experiment", "hpo")  # groups added with +<group>=<preset> (no default choice)
 SCHEMAS = [  # (config path, heading, schema, the composed config whose checks give the ranges)
     ("scenario", "scenario", ScenarioConfig, "train"),
     ("scenario.absorption", "scenario.absorption", AbsorptionConfig, "train"),
@@ -412,13 +413,14 @@ def render() -> tuple[str, dict[str, str], list[str]]:
         names = [p[0] for p in presets(g)]
         md.append(f"| `{g}` | {', '.join(code(n) for n in names)} | "
                   + " | ".join(code(choices[a].get(g, "")) if choices[a].get(g) else "—" for a in APPS) + " |")
-    md += ["", "`experiment` presets are added with `+experiment=<name>`; the agent preset brings its network "
+    md += ["", "`experiment` and `hpo` presets are added with `+experiment=<name>` / `+hpo=<name>` (an Optuna "
+           "search, the `hpo` extra: [sweeps.md](sweeps.md)); the agent preset brings its network "
            "(`sumrate`: `gnn`; the DDPG family: `small`), `network=<preset>` replaces it.", ""]
     for g in GROUPS:
         md += [f"### `{g}` presets", "", "| preset | what it is | keys it sets |", "|---|---|---|"]
         for name, header, data in presets(g):
             keys = ", ".join(f"`{k}={fmt_value(v)}`" for k, v in data.items() if k not in ("name", "_target_"))
-            if g == "experiment":
+            if g in ADDED:
                 keys = ""
             md.append(f"| `{name}` | {cell(header)} | {cell(keys)} |")
         md.append("")
@@ -468,7 +470,9 @@ def help_yaml(app: str, top, chosen: dict[str, str]) -> str:
             continue
         if g == "experiment" and app == "evaluate":
             continue
-        label = f"+{g}" if g == "experiment" else g
+        if g == "hpo" and app != "train":  # a search over training runs
+            continue
+        label = f"+{g}" if g in ADDED else g
         lines.append(f"  {label:<16}" + ", ".join(n + ("*" if chosen.get(g) == n else "") for n in names))
     short = [r for r in top if app in r[1] and r[0] in SHORT_KEYS]
     other = [r for r in top if app in r[1] and r[0] not in SHORT_KEYS]

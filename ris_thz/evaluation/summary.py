@@ -293,3 +293,34 @@ def objective_value(summary: dict, objective: str) -> float:
     if not math.isfinite(value):
         raise ValueError(f"objective: {objective} of this run is {value!r}, not a finite number")
     return float(value)
+
+
+def _finite(x) -> bool:
+    return isinstance(x, (int, float)) and not isinstance(x, bool) and math.isfinite(x)
+
+
+def key_metrics(summary: dict) -> dict[str, float]:
+    """The numbers a sweep table shows from a job's ``summary.json``: a training run's single action, result
+    and ratios (to the best classical scheme, AO, random search, theta = 1); an evaluation's mean sum rate per
+    scheme at its first distance."""
+    out: dict[str, float] = {}
+    label = summary.get("label")
+    schemes = summary.get("schemes") or {}
+    if label and label in schemes:  # a training run
+        out["mean_sum_rate"] = schemes[label].get("mean_sum_rate")
+        single = summary.get("policy_single_action") or {}
+        out["single_action_sum_rate"] = single.get("mean_sum_rate")
+        for scheme, ratio in (single.get("ratio_to") or {}).items():
+            out[f"single_action_ratio_to_{scheme}"] = ratio
+        out["ratio_to_best_classical"] = summary.get("ratio_to_best_classical")
+        out["ratio_to_random_search"] = summary.get("ratio_to_random_search")
+        out["ratio_to_theta_one"] = (summary.get("theta_one") or {}).get("ratio")
+        out["train_seconds"] = (summary.get("train") or {}).get("seconds_this_session")
+    else:  # an evaluation: rows of {distance_m, scheme, mean_sum_rate, ...}; the first distance's
+        rows = summary.get("summary") or []
+        first = rows[0].get("distance_m") if rows and isinstance(rows[0], dict) else None
+        for row in rows:
+            if isinstance(row, dict) and row.get("distance_m") == first:
+                out[f"{row.get('scheme')}_mean_sum_rate"] = row.get("mean_sum_rate")
+    return {k: float(v) for k, v in out.items() if _finite(v)}
+

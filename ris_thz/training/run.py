@@ -31,10 +31,11 @@ from ..checkpoint import CHECKPOINT_NAME, load_checkpoint, save_checkpoint
 from ..config import effective_config, resolve_device, structured_config
 from ..envs import make_env
 from ..evaluation import heldout_set
-from ..evaluation.summary import format_summary, policy_summary
+from ..evaluation.summary import format_summary, key_metrics, objective_value, policy_summary
 from ..logger import MetricsLogger
 from ..preflight import check_train_memory
-from ..rundir import STOP, RunInterrupted, prepare_run_dir, safe_print, signal_name, write_json_atomic
+from ..rundir import (STOP, RunInterrupted, multirun_job, prepare_run_dir, safe_print, signal_name,
+                      write_json_atomic)
 from .ddpg import METRIC_FIELDS
 from .policy import evaluate_policy, policy_steps
 from .registry import get_agent
@@ -157,9 +158,11 @@ def run(cfg: DictConfig, out_dir: str | Path, *, progress: bool = True) -> dict[
         state.load_state_dict(resume_state)
         load_rng_state(resume_state, device)
 
+    job = multirun_job()  # a sweep's jobs: one wandb group, their overrides in the HParams rows
     logger = MetricsLogger(out, METRIC_FIELDS, backend=cfg.logger.backend, project=cfg.logger.project,
                            mode=cfg.logger.mode, run_name=out.name, config=OmegaConf.to_container(cfg, resolve=True),
-                           resume_step=state.step if resume_state is not None else None)
+                           resume_step=state.step if resume_state is not None else None,
+                           group=str(job[0]) if job else None)
     try:
         ctx = TrainContext(cfg, env, learner, state, logger, save=lambda: checkpoint(out / CHECKPOINT_NAME, ctx),
                            device=device, label=label, resumed=resume_state is not None, progress=progress,
@@ -182,6 +185,7 @@ def run(cfg: DictConfig, out_dir: str | Path, *, progress: bool = True) -> dict[
         write_json_atomic(out / "summary.json", summary)
         logger.log_summary({f"{label}_mean_sum_rate": summary["schemes"][label]["mean_sum_rate"],
                             "ratio_to_best_classical": summary.get("ratio_to_best_classical") or float("nan")})
+        logger.log_hparams(run_hparams(cfg, job[1] if job else []), final_metrics(summary, cfg))
     finally:
         logger.close()
     if progress:
@@ -263,4 +267,41 @@ def peak_memory() -> dict:
         pass
     if torch.cuda.is_available() and torch.cuda.is_initialized():
         out["peak_cuda_gib"] = torch.cuda.max_memory_allocated() / 2**30
+    return out
+
+
+# the keys every run shows in a dashboard's parameter columns, beside those its command line set
+HPARAM_KEYS = ("agent.name", "network.name", "scenario.name", "budget.name", "hop", "users", "antennas",
+               "ris_elements", "distance", "lr", "num_envs", "seed", "objective")
+
+
+def run_hparams(cfg: DictConfig, overrides: list[str]) -> dict[str, Any]:
+    """The run's parameters for a dashboard (TensorBoard's HParams columns): :data:`HPARAM_KEYS` and every key of
+    ``overrides`` (a sweep job's: its swept values) with its value in ``cfg``; a group choice (``agent=ddpg``,
+    ``+experiment=...``) or a list as its text."""
+    given = {}
+    for override in overrides:
+        key, sep, text = override.partition("=")
+        if sep and not key.startswith("hydra"):
+            given[key.lstrip("+~")] = text
+    out: dict[str, Any] = {}
+    for key in dict.fromkeys([*HPARAM_KEYS, *given]):
+        value = OmegaConf.select(cfg, key, default=None)
+        if isinstance(value, (bool, int, float, str)):
+            out[key] = value
+        elif key in given:
+            out[key] = given[key]
+        elif value is None:
+            out[key] = "null"
+    return out
+
+
+def final_metrics(summary: dict, cfg: DictConfig) -> dict[str, float]:
+    """The run's final numbers for a dashboard: the sweep table's (:func:`key_metrics`) and the ``objective`` the
+    app returns (absent when the summary cannot give it)."""
+    out = key_metrics(summary)
+    try:
+        out["objective"] = objective_value(summary, str(cfg.get("objective", "ratio")))
+    except ValueError:
+        pass
     return out
