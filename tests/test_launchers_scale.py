@@ -33,8 +33,11 @@ def _free_port() -> int:
         return s.getsockname()[1]
 
 
+RAY_ENV = {"RAY_AUTH_MODE": "disabled"}  # a loopback test cluster: no token (Ray's default asks for one)
+
+
 def _sweep(sweep_dir: Path, *args: str) -> subprocess.Popen:
-    env = dict(os.environ, WANDB_MODE="disabled", OMP_NUM_THREADS="1")
+    env = dict(os.environ, WANDB_MODE="disabled", OMP_NUM_THREADS="1", **RAY_ENV)
     return subprocess.Popen([sys.executable, "-m", "ris_thz.train", "-m", *SMALL, *args,
                              f"hydra.sweep.dir={sweep_dir}"], cwd=sweep_dir.parent, stdout=subprocess.PIPE,
                             stderr=subprocess.PIPE, text=True, env=env)
@@ -61,7 +64,7 @@ def ray_head():
         pytest.skip("the ray executable is not beside this python")
     port = _free_port()
     temp = tempfile.mkdtemp(prefix="rt", dir="/tmp")  # short: Ray's unix sockets live under it
-    env = dict(os.environ, WANDB_MODE="disabled", OMP_NUM_THREADS="1", RAY_USAGE_STATS_ENABLED="0")
+    env = dict(os.environ, WANDB_MODE="disabled", OMP_NUM_THREADS="1", RAY_USAGE_STATS_ENABLED="0", **RAY_ENV)
     proc = subprocess.Popen([str(exe), "start", "--head", "--block", f"--port={port}", "--num-cpus=2",
                              "--include-dashboard=false", f"--temp-dir={temp}", "--disable-usage-stats"],
                             stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, env=env,
@@ -89,7 +92,7 @@ def test_ray_gives_the_basic_launchers_results_and_isolates_a_bad_job(ray_head, 
     (tmp_path / "ray").mkdir()
     (tmp_path / "basic").mkdir()
     seeds = ",".join(str(s) for s in SEEDS)
-    ray = _sweep(tmp_path / "ray" / "sweep", "hydra/launcher=ray", f"hydra.launcher.ray.init.address={ray_head}",
+    ray = _sweep(tmp_path / "ray" / "sweep", "hydra/launcher=ray_cluster", f"hydra.launcher.ray.init.address={ray_head}",
                  f"seed=-1,{seeds}")
     basic = _sweep(tmp_path / "basic" / "sweep", f"seed={seeds}")
     _, ray_err = ray.communicate(timeout=500)

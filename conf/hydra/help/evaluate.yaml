@@ -10,7 +10,7 @@ template: |-
 
   Preset groups (group=preset; * = this app's default):
     scenario        iid, paper, paper_aperture*, paper_blocked, paper_calibrated, paper_ends, paper_multiray
-    hydra/launcher  local, parallel, slurm
+    hydra/launcher  local, parallel, ray_cluster, slurm
 
   Short keys (the paper's symbols; default, then meaning):
     hop               2         I, number of RIS hops

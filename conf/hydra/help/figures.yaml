@@ -16,7 +16,7 @@ template: |-
     env             default*
     logger          csv*, tensorboard, wandb
     +experiment     fig_cdf, fig_comparison, fig_hardware, fig_lr, fig_power, fig_rician, fig_settings, fig_wideband, huang2020, iid_literature
-    hydra/launcher  local, parallel, slurm
+    hydra/launcher  local, parallel, ray_cluster, slurm
 
   Short keys (the paper's symbols; default, then meaning):
     hop               2         I, number of RIS hops
