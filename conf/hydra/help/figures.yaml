@@ -9,7 +9,7 @@ template: |-
     python -m ris_thz.figures [group=preset ...] [key=value ...]     (-m: a multirun sweep)
 
   Preset groups (group=preset; * = this app's default):
-    scenario        iid, paper*, paper_aperture, paper_blocked, paper_calibrated, paper_ends, paper_multiray
+    scenario        file, iid, paper*, paper_aperture, paper_blocked, paper_calibrated, paper_ends, paper_multiray, raytraced
     agent           ddpg*, ddpg_paper, sumrate, td3
     network         gnn, large, paper*, small
     budget          paper, quick*, smoke
@@ -50,6 +50,7 @@ template: |-
     scale             quick     smoke | quick | paper (selects the budget preset and the figure's `sc…
     replot            null      a figures dir: re-plot PNGs and REPORT.md from its CSVs, run nothing
     scenario_plots    true      a scenario top view per panel
+    jobs              0         worker processes computing the figures side by side (one torch thread…
     scale_overrides   {smoke: [network.actor_… scale -> overrides for every figure
     estimate          false     true: count every part's work, measure its unit costs here, print / w…
 
