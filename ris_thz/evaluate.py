@@ -11,7 +11,7 @@ Writes ``results.csv`` (one row per scheme x channel x distance) and ``summary.j
 mean / std / 95 % CI of sum rate and throughput, mean solve time) into the run dir, and prints a table.
 ``ddpg`` (or ``policy``) is the trained policy of ``checkpoint=`` (any agent), labelled ``<algorithm>_heldout``.
 
-Wideband (``subcarriers=S`` > 1, issue 13): the held-out set is the S-subcarrier band of
+Wideband (``subcarriers=S`` > 1): the held-out set is the S-subcarrier band of
 :func:`ris_thz.evaluation.wideband.wideband_heldout`; every ``sum_rate`` is the band rate (1 / S) sum_s C_s of a
 frequency-flat RIS and the schemes are ``zf_wf`` (theta = 1), ``wb_center`` / ``wb_wideband`` / ``wb_ttd``
 (:func:`ris_thz.beamforming.wideband.solve_wideband`), ``random`` (``solver_options.random.tries``, default 200)
@@ -36,7 +36,7 @@ from .channel import tx_power_w
 from .channel.config import as_scenario_config
 from .channel.csi import csi_label, estimate_or_none
 from .config import CONF_DIR, known_keys, resolve_device, validate_evaluate_config
-from .evaluation import format_table, heldout_channels, run_schemes, scheme_rows, summarize, write_results_csv
+from .evaluation import format_table, heldout_channels, run_schemes, summarize, write_results_csv
 from .preflight import check_evaluate_memory
 from .rundir import (claim_run_dir, clean_errors, hydra_cli, hydra_run_dir, prepare_run_dir, safe_print,
                      write_json_atomic)
@@ -50,9 +50,12 @@ def evaluate(cfg: DictConfig, out_dir: str | Path) -> dict:
     check_unique_schemes(list(cfg.schemes))
     device = resolve_device(cfg.device)
     check_evaluate_memory(cfg)  # pre-flight: the channel set is generated at once; refused with the key
+    label = None  # the policy's scheme name, <algorithm>_heldout; None: no policy scheme
     if any(s in POLICY_SCHEMES for s in cfg.schemes):  # a missing, unsafe or mismatched checkpoint fails here
-        check_policy_sizes(checkpoint_state(cfg.checkpoint), cfg)
-        warn_scenario_shift(checkpoint_state(cfg.checkpoint), cfg)
+        state = checkpoint_state(cfg.checkpoint)
+        check_trained_sizes(state, cfg)
+        warn_scenario_shift(state, cfg)
+        label = f"{state['config']['agent'].get('algorithm', 'ddpg')}_heldout"
     out = prepare_run_dir(out_dir, cfg)
     base = as_scenario_config(cfg.scenario)
     solver_options = OmegaConf.to_container(cfg.solver_options, resolve=True) if cfg.solver_options else {}
@@ -62,7 +65,7 @@ def evaluate(cfg: DictConfig, out_dir: str | Path) -> dict:
     for d in list(cfg.distances) or [base.distance_m]:
         scenario = as_scenario_config(base, distance_m=float(d))
         if int(scenario.subcarriers) > 1:  # wideband: band rates of the wideband schemes (module doc)
-            rows += wideband_rows(cfg, scenario, float(d), device, classical, solver_options)
+            rows += wideband_rows(cfg, scenario, float(d), device, classical, solver_options, label)
             continue
         channels = heldout_channels(scenario, cfg.num_channels, cfg.seed, device)
         # imperfect CSI: one estimate of the set (its own seeded stream) that every scheme and the policy design on
@@ -70,9 +73,11 @@ def evaluate(cfg: DictConfig, out_dir: str | Path) -> dict:
         rows += run_schemes(channels, classical, power=tx_power_w(scenario), bandwidth_hz=scenario.bandwidth_hz,
                             solver_options=solver_options, seed=cfg.seed, distance_m=float(d),
                             batch_size=cfg.batch_size, estimates=estimates, csi=cfg.csi)
-        if any(s in POLICY_SCHEMES for s in cfg.schemes):
-            rows += policy_rows(cfg.checkpoint, channels, scenario.bandwidth_hz, float(d), estimates=estimates,
-                                csi=cfg.csi, load_ms=load_ms)
+        if label is not None:  # the run's own refine steps and evaluation noise (module doc)
+            from .training.policy import policy_rows
+
+            rows += policy_rows(cfg.checkpoint, channels, label=label, bandwidth_hz=scenario.bandwidth_hz,
+                                distance_m=float(d), estimates=estimates, csi=cfg.csi, load_ms=load_ms)
     summary = summarize(rows)
     write_results_csv(out / "results.csv", rows)
     extra = {}
@@ -98,38 +103,21 @@ WIDEBAND_RATE = ("band mean (1/S) sum_s C_s in bit/s/Hz over the OFDM subcarrier
 
 
 def wideband_rows(cfg: DictConfig, scenario, distance_m: float, device, classical: list[str],
-                  solver_options: dict) -> list[dict]:
-    """Rows of the wideband schemes and the policy at one distance (perfect CSI; band rates)."""
+                  solver_options: dict, label: str | None) -> list[dict]:
+    """Rows of the wideband schemes and the policy (scheme ``label``; None: none) at one distance (perfect
+    CSI; band rates)."""
     from .evaluation.wideband import run_wideband_schemes, wideband_heldout
 
     band, centre = wideband_heldout(scenario, cfg.num_channels, cfg.seed, device)
     rows = run_wideband_schemes(band, centre, classical, power=tx_power_w(scenario),
                                 bandwidth_hz=scenario.bandwidth_hz, seed=cfg.seed, distance_m=distance_m,
                                 solver_options=solver_options, ris_ttd=bool(scenario.ris_ttd))
-    if any(s in POLICY_SCHEMES for s in cfg.schemes):
-        rows += policy_rows(cfg.checkpoint, band, scenario.bandwidth_hz, distance_m)
+    if label is not None:
+        from .training.policy import policy_rows
+
+        rows += policy_rows(cfg.checkpoint, band, label=label, bandwidth_hz=scenario.bandwidth_hz,
+                            distance_m=distance_m)
     return rows
-
-
-def policy_rows(checkpoint: str | None, channels, bandwidth_hz: float, distance_m: float, *, estimates=None,
-                csi=None, load_ms: list[float] | None = None) -> list[dict]:
-    """Rows of the trained policy in ``checkpoint=`` (a training run dir or .pt file), held-out mode;
-    ``estimates``: imperfect CSI (the policy's input; rates scored on ``channels``), ``csi`` its setting.
-    ``solve_time_ms`` is the policy's inference per channel; the checkpoint load and env build (once per policy)
-    are appended to ``load_ms`` (reported apart, not counted as the policy's cost)."""
-    from .training import evaluate_policy
-
-    algorithm = checkpoint_state(checkpoint)["config"]["agent"].get("algorithm", "ddpg")
-    timing: dict = {}
-    rate, _, _ = evaluate_policy(checkpoint, channels, refine_steps=None, device=channels.device,
-                                 estimates=estimates, timing=timing)
-    # solve_time_ms is what the policy costs in use (its steps on the batch); loading the checkpoint and
-    # building its env happen once per policy and are reported apart
-    if load_ms is not None:
-        load_ms.append(timing["load_ms"])
-    return scheme_rows(f"{algorithm}_heldout", rate, bandwidth_hz=bandwidth_hz,
-                       solve_time_ms=timing["inference_ms_per_channel"], distance_m=distance_m, csi=csi)
-
 
 
 def check_unique_schemes(schemes: list[str]) -> None:
@@ -154,24 +142,16 @@ def checkpoint_state(checkpoint: str | None) -> dict:
     return state
 
 
-def check_policy_sizes(state: dict, cfg: DictConfig) -> None:
+def check_trained_sizes(state: dict, cfg: DictConfig) -> None:
     """The checkpoint's M, K, I, N_i against this evaluation's (ValueError naming the keys to pass)."""
-    from .training.policy import any_users
+    from .training.policy import any_users, check_policy_sizes, policy_sizes
 
-    keys = (("hop", "num_hops"), ("users", "users"), ("antennas", "antennas"), ("ris_elements", "ris_elements"))
-    if any_users(state["config"]):  # the GNN runs at any K (its weights are shared across users)
-        keys = tuple(k for k in keys if k[0] != "users")
-    trained = state["config"].get("scenario", {})
     try:
-        mismatch = [(short, trained[name], cfg.scenario[name]) for short, name in keys
-                    if int(trained[name]) != int(cfg.scenario[name])]
+        trained = policy_sizes(state["config"].get("scenario", {}))
     except (KeyError, TypeError, ValueError):
-        return  # an older layout: load_policy checks the channel sizes itself
-    if mismatch:
-        got = ", ".join(f"{k}={b}" for k, _, b in mismatch)
-        want = " ".join(f"{k}={a}" for k, a, _ in mismatch)
-        raise ValueError(f"checkpoint: the policy was trained for {want.replace(' ', ', ')}, this evaluation has "
-                         f"{got}; pass {want}")
+        return  # an older layout: the policy's load checks the channel sizes itself
+    check_policy_sizes(trained, policy_sizes(cfg.scenario), any_k=any_users(state["config"]), key="checkpoint",
+                       where="evaluation")
 
 
 PROVENANCE_IGNORED = {"num_hops", "users", "antennas", "ris_elements", "distance_m"}  # sizes: refused; distance: swept
@@ -188,7 +168,7 @@ def _flat(node, prefix: str = "") -> dict:
 
 def warn_scenario_shift(state: dict, cfg: DictConfig) -> list[str]:
     """Checkpoint provenance: the scenario keys the policy was trained on that differ from this evaluation's
-    (sizes are refused by :func:`check_policy_sizes`, distances are what evaluate sweeps). A warning, not a
+    (sizes are refused by :func:`check_trained_sizes`, distances are what evaluate sweeps). A warning, not a
     refusal: a policy under a scenario it did not see is a legitimate experiment, but it is said. The keys."""
     import sys
 

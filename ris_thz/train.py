@@ -55,7 +55,7 @@ def hydra_main(cfg: DictConfig) -> float:
     """One run; returns its ``objective`` (:func:`ris_thz.evaluation.summary.objective_value`) for a Hydra
     sweeper. A failed run returns nothing: it raises / exits non-zero (``clean_errors``)."""
     out_dir = cfg.out_dir or hydra_run_dir()
-    run_cfg = cfg
+    run_cfg, state = cfg, None
     if cfg.get("resume"):  # the checkpoint is read safely and named as the user typed it, before any write
         state = load_checkpoint(cfg.resume, key="resume")
         refuse_resume_overrides()
@@ -65,7 +65,7 @@ def hydra_main(cfg: DictConfig) -> float:
     objective = check_objective(run_cfg)  # before any write: a score the summary will not hold is refused
     # one run per dir: a running run's lock, or a dir holding another run (without overwrite=true), is refused
     with claim_run_dir(out_dir, overwrite=bool(cfg.get("overwrite")), resume=bool(cfg.get("resume"))):
-        summary = run(cfg, out_dir)
+        summary = run(cfg, out_dir, resume_state=state)
         (Path(out_dir) / FAILED_NAME).unlink(missing_ok=True)  # a resumed run that finished is no longer failed
     return objective_value(summary, objective)
 

@@ -6,6 +6,7 @@ import json
 import pytest
 import torch
 
+import ris_thz.training.policy as training_policy
 from ris_thz.config import effective_config
 from ris_thz.experiments import estimate as E
 from ris_thz.experiments import runner
@@ -55,7 +56,7 @@ def test_distance_figure_counts_equal_the_solver_and_training_calls(tmp_path, mo
 
     monkeypatch.setattr(runner, "run_schemes", fake_run_schemes)
     monkeypatch.setattr(runner, "train_policy", fake_train_policy)
-    monkeypatch.setattr(runner, "policy_rows", fake_policy_rows)
+    monkeypatch.setattr(training_policy, "policy_rows", fake_policy_rows)  # what the runner calls
     monkeypatch.setattr(runner, "figure_meta", lambda *a, **k: {})
     common = ["scenario_plots=false", "figure.distances=[2,20]"]
     for part in (2, 3):  # AO single hop, the single-hop held-out policy

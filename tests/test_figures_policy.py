@@ -17,6 +17,7 @@ import torch
 from omegaconf import OmegaConf
 
 import ris_thz.training as training
+import ris_thz.training.policy as training_policy
 from ris_thz.channel.config import as_scenario_config
 from ris_thz.evaluation import heldout_channels, heldout_seed
 from ris_thz.experiments import runner
@@ -57,7 +58,7 @@ OVERRIDES = [panels_override(GRID), "scenario_plots=false", "budget.num_threads=
 def figure_run(tmp_path_factory):
     out = tmp_path_factory.mktemp("figs")
     calls, policy_seen, scheme_seen = [], [], []
-    real_run, real_eval, real_schemes = training.run, training.evaluate_policy, runner.run_schemes
+    real_run, real_eval, real_schemes = training.run, training_policy.evaluate_policy, runner.run_schemes
 
     def counting_run(cfg, out_dir, **kw):
         calls.append((str(out_dir), float(cfg.distance), cfg.mode, OmegaConf.to_container(cfg)["distance_range"]))
@@ -74,10 +75,10 @@ def figure_run(tmp_path_factory):
     torch.set_num_threads(1)
     with pytest.MonkeyPatch.context() as mp:
         mp.setattr(training, "run", counting_run)  # what runner.train_policy calls
-        mp.setattr(training, "evaluate_policy", recording_eval)  # what runner.policy_rows calls
+        mp.setattr(training_policy, "evaluate_policy", recording_eval)  # what policy_rows calls
         mp.setattr(runner, "run_schemes", recording_schemes)
         fig_dir = run_figure("fig_rician", "smoke", out, OVERRIDES, progress=False)
-    # (the training runs' own evaluation imports evaluate_policy from its module: only the figure's calls are here)
+    # (the training runs evaluate the learner they hold, without evaluate_policy: only the figure's calls are here)
     assert all(s[2].get("refine_steps") == 1 and s[2].get("noise_sigma") == 0.0 for s in policy_seen)
     return {"dir": fig_dir, "calls": calls, "policy_seen": policy_seen, "scheme_seen": scheme_seen,
             "cfg": compose_figure("fig_rician", "smoke", OVERRIDES)}

@@ -100,6 +100,33 @@ def test_ddpg_policy_beats_the_random_phase_floor(tmp_path):
     assert torch.allclose(phases[0].abs(), torch.ones(4, 4), atol=1e-4)  # feasible: unit modulus
 
 
+SUMRATE = [o for o in TINY if not o.startswith(("agent", "network"))] + ["agent=sumrate"]  # its own GNN
+
+
+@pytest.mark.parametrize("overrides", [TINY + ["budget.eval_refine_steps=3", "agent.eval_noise_sigma=0.1"], SUMRATE])
+def test_the_run_evaluates_the_learner_it_holds_as_its_checkpoint_would(tmp_path, overrides):
+    """Brute-force twin: the summary's held-out result and single action (the run evaluates the learner it
+    holds) equal the same evaluation of the policy read back from its checkpoint, bit for bit."""
+    from ris_thz.training import evaluate_policy
+
+    cfg = compose_cached("train", [*overrides, "budget.episodes=1", "budget.episode_steps=10",
+                                   "budget.eval_polish_iters=0"])
+    summary = run(cfg, tmp_path, progress=False)
+    eff = effective_config(cfg)
+    channels, _ = heldout_channels(eff, torch.device("cpu"))
+    best = evaluate_policy(tmp_path, channels)[0]  # the run's own refine steps and evaluation noise
+    single = evaluate_policy(tmp_path, channels, refine_steps=1, noise_sigma=0.0)[0]
+    label = summary["label"]
+    assert summary["schemes"][label]["mean_sum_rate"] == pytest.approx(float(best.double().mean()), rel=1e-12, abs=0)
+    assert summary["policy_single_action"]["mean_sum_rate"] == float(single.double().mean())
+    with pytest.raises(ValueError, match=r"^channels: the policy was trained for hop=1, this channel set has hop=2"):
+        from ris_thz.channel import ScenarioConfig, make_generator, sample_channels
+
+        two = sample_channels(ScenarioConfig(kind="iid", num_hops=2, users=2, antennas=2, ris_elements=2), 4,
+                              generator=make_generator(0))
+        evaluate_policy(tmp_path, two, refine_steps=1)
+
+
 @pytest.mark.parametrize("mode", ["disabled", "offline"])
 def test_wandb_works_for_two_jobs_in_one_process(tmp_path, monkeypatch, mode):
     pytest.importorskip("wandb")

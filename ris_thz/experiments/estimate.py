@@ -1,7 +1,8 @@
 """Wall-time estimate of a figures run, before it starts: ``python -m ris_thz.figures scale=paper estimate=true``.
 
-Every figure is composed exactly as :func:`ris_thz.experiments.runner.run_figure` composes it (same overrides,
-same ``tasks``), every (panel, curve) part is walked and its work counted:
+Every figure's plan is the one :func:`ris_thz.experiments.runner.run_figure` runs
+(:func:`ris_thz.experiments.runner.figure_plan`: the same overrides, the same parts); every (panel, curve) part
+is walked and its work counted:
 
 * ``solve``: a classical scheme (``run_schemes``) on ``figure.num_channels`` channels at every distance
   (one batched call per distance, the figure's ``solver_options`` at that scale);
@@ -148,50 +149,39 @@ def figure_parts(name: str, scale: str, cli_overrides: list[str] = (), est: "Est
     if scale not in SCALES:
         raise ValueError(f"scale: expected one of {list(SCALES)}, got {scale!r}")
     est = est or Estimator(measure=False)
-    cli = list(cli_overrides)
     t0 = time.perf_counter()
-    cfg = runner.compose_figure(name, scale, cli)
-    est.compose_s = (time.perf_counter() - t0) / 2  # compose_figure composes twice
-    fig = cfg.figure
-    if fig.kind not in runner.KINDS:
-        raise ValueError(f"figure.kind: expected one of {list(runner.KINDS)}, got {fig.kind!r}")
-    base = [f"+experiment={name}", f"scale={scale}"] + runner.scale_overrides(cfg, scale, cli) + cli
-    pbase = runner.policy_base(cfg, name, scale, cli)
+    plan = runner.figure_plan(name, scale, list(cli_overrides))
+    est.compose_s = (time.perf_counter() - t0) / 2  # the plan composes the figure twice
+    fig = plan.cfg.figure
     n = int(fig.num_channels)
     parts = []
     # the figure's own composition (compose_figure, figure_meta, the scenario plots' panels, policy_meta)
-    n_panels = len({p.label for _, p, _ in runner.tasks(fig)})
-    has_policy = any(c.method == runner.POLICY for _, _, c in runner.tasks(fig))
+    n_panels = len({t.panel.label for t in plan.tasks})
+    has_policy = any(t.curve.method == runner.POLICY for t in plan.tasks)
     parts.append(Part(name, -1, "(figure)", "(composition)", "", [compose_work(2 + 2 * n_panels + 2 * has_policy, est)]))
     if fig.kind == "wideband":
-        return parts + wideband_parts(name, base, pbase, cfg, est)
-    for part, panel, curve in runner.tasks(fig):
-        overrides = base + list(panel.overrides) + list(curve.overrides)
+        return parts + wideband_parts(name, plan, est)
+    for task in plan.tasks:
+        curve = task.curve
         work: list[Work] = []
         if fig.kind == "distance":
-            pcfg = runner.compose(overrides)
-            dists = [float(d) for d in (fig.drl_distances or fig.distances)] if curve.method == "drl" else [
-                float(d) for d in fig.distances]
+            pcfg = runner.compose(task.overrides)
             if curve.method == runner.POLICY:
-                tcfg = runner.compose(list(pbase) + list(panel.overrides) + list(curve.overrides)
-                                      + runner.policy_overrides(fig, scale))
-                work += policy_work(tcfg, pcfg, n, runner.policy_distance(fig, pcfg), len(dists), est,
-                                     d_range=runner.policy_distance_range(fig))
+                work += policy_work(runner.compose(task.policy_overrides), pcfg, n, runner.policy_distance(fig, pcfg),
+                                    len(task.distances), est, d_range=runner.policy_distance_range(fig))
             elif curve.method == "drl":
-                dcfg = runner.compose(overrides + list(fig.drl_overrides))
-                for d in dists:
+                dcfg = runner.compose(task.drl_overrides)
+                for d in task.distances:
                     work += online_work(dcfg, n, runs=1, distance=d, est=est)
             else:
-                work.append(solve_work(curve.method, pcfg, fig, dists, est))
+                work.append(solve_work(curve.method, pcfg, fig, task.distances, est))
         else:
             if curve.method != "drl":
                 raise ValueError(f"{fig.name}: kind {fig.kind!r} needs method=drl curves, got {curve.method!r}")
-            pcfg = runner.compose(overrides + list(fig.drl_overrides))
-            work += online_work(pcfg, n, runs=len(fig.seeds), distance=None, est=est)
-        n_comp = 1 + (curve.method == runner.POLICY) + (
-            len(fig.drl_distances or fig.distances) if fig.kind == "distance" and curve.method == "drl" else 0)
+            work += online_work(runner.compose(task.drl_overrides), n, runs=len(fig.seeds), distance=None, est=est)
+        n_comp = 1 + (curve.method == runner.POLICY) + (len(task.distances) if curve.method == "drl" else 0)
         work.append(compose_work(n_comp, est))
-        parts.append(Part(name, part, panel.label, curve.label, str(curve.method), work))
+        parts.append(Part(name, task.part, task.panel.label, curve.label, str(curve.method), work))
     return parts
 
 
@@ -286,18 +276,20 @@ def online_work(pcfg: DictConfig, n: int, *, runs: int, distance: float | None, 
     return rows
 
 
-def wideband_parts(name: str, base: list[str], pbase: list[str], cfg: DictConfig, est: "Estimator") -> list[Part]:
+def wideband_parts(name: str, plan, est: "Estimator") -> list[Part]:
     """``fig_wideband``: per panel the centre AO of every point (attributed to the panel's first curve of this
     run) and every curve's design solve per point (:func:`ris_thz.experiments.wideband.run_wideband`)."""
     from . import wideband as wb
 
+    cfg, base, pbase = plan.cfg, plan.base, plan.pbase
     fig = cfg.figure
     n = int(fig.num_channels)
     parts, seen = [], set()
-    for part, panel, curve in runner.tasks(fig):
+    for task in plan.tasks:
+        part, panel, curve = task.part, task.panel, task.curve
         pcfg = runner.compose(list(base) + list(panel.overrides))
         ps = wb.settings(pcfg.figure)
-        pts = wb._points(ps)
+        pts = wb.points(ps)
         setting = _setting(pcfg)
         groups: dict[int, int] = {}
         for _, _, n_i, _ in pts:

@@ -28,6 +28,7 @@ from __future__ import annotations
 
 import csv
 import dataclasses
+from dataclasses import dataclass
 import json
 import re
 import time
@@ -157,7 +158,7 @@ def write_csv(path: Path, fields: list[str], rows: list[dict]) -> None:
 
 def read_csv(path: Path) -> list[dict]:
     """Rows of one of our CSVs with numbers converted back (labels stay strings)."""
-    text_fields = {"panel", "curve", "method", "sweep"}  # sweep: fig_wideband (issue 13)
+    text_fields = {"panel", "curve", "method", "sweep"}  # sweep: fig_wideband's
     with open(path, newline="") as fh:
         return [{k: (v if k in text_fields else float(v)) for k, v in row.items()} for row in csv.DictReader(fh)]
 
@@ -211,6 +212,50 @@ def policy_run_dir(out: Path, panel, curve) -> Path:
     return Path(out) / POLICY / slug(panel.label) / slug(curve.label)
 
 
+@dataclass(frozen=True)
+class Task:
+    """One (panel, curve) part of a figure as :func:`run_figure` runs it (and :mod:`.estimate` counts it)."""
+    part: int
+    panel: Any
+    curve: Any
+    overrides: list[str]  # its config: the figure's base, then the panel's and the curve's overrides
+    distances: list[float]  # distance figures: where it is solved / evaluated (drl: run online); else []
+    policy_overrides: list[str] | None  # method policy: its training run's config (from the policy base)
+    drl_overrides: list[str] | None  # method drl: its online runs' config (``figure.drl_overrides`` added)
+
+
+@dataclass(frozen=True)
+class FigurePlan:
+    """What :func:`run_figure` runs: the figure's config, the overrides every part starts from (``base``; a
+    policy's training run: ``pbase``, :func:`policy_base`) and its parts."""
+    cfg: DictConfig
+    base: list[str]
+    pbase: list[str]
+    tasks: list[Task]
+
+
+def figure_plan(name: str, scale: str, cli_overrides: list[str] = ()) -> FigurePlan:
+    """The plan of figure ``name`` at ``scale`` (two compositions; the parts' configs are composed by whoever
+    runs or counts them). ValueError naming ``figure.kind`` / ``figure.drl_method`` when unknown."""
+    cfg = compose_figure(name, scale, cli_overrides)
+    fig = cfg.figure
+    if fig.kind not in KINDS:
+        raise ValueError(f"figure.kind: expected one of {list(KINDS)}, got {fig.kind!r}")
+    if fig.drl_method not in (POLICY, "drl"):
+        raise ValueError(f"figure.drl_method: expected 'policy' or 'drl', got {fig.drl_method!r}")
+    base = [f"+experiment={name}", f"scale={scale}"] + scale_overrides(cfg, scale, cli_overrides) + list(cli_overrides)
+    pbase = policy_base(cfg, name, scale, cli_overrides)
+    axis = [float(d) for d in fig.distances] if fig.kind == "distance" else []
+    drl_axis = [float(d) for d in (fig.drl_distances or fig.distances)] if fig.kind == "distance" else []
+    out = []
+    for part, panel, curve in tasks(fig):
+        own = list(panel.overrides) + list(curve.overrides)
+        out.append(Task(part, panel, curve, base + own, drl_axis if curve.method == "drl" else axis,
+                        pbase + own + policy_overrides(fig, cfg.scale) if curve.method == POLICY else None,
+                        base + own + list(fig.drl_overrides) if curve.method == "drl" else None))
+    return FigurePlan(cfg, base, pbase, out)
+
+
 def train_policy(cfg: DictConfig, out_dir: Path, *, distance: float, seed: int, num_channels: int,
                  distance_range: list[float] | None = None) -> dict:
     """One ``mode=heldout`` training run (fresh channels every update) into ``out_dir``: at ``distance``, or
@@ -229,18 +274,6 @@ def train_policy(cfg: DictConfig, out_dir: Path, *, distance: float, seed: int, 
     return train_run(train_config(cfg, extra), out_dir, progress=False)
 
 
-def policy_rows(run_dir: Path, channels, *, bandwidth_hz: float, distance_m: float, device, estimates=None,
-                csi=None) -> list[dict]:
-    """results.csv rows of the trained policy's single deterministic action on ``channels`` (``estimates``:
-    imperfect CSI, the policy's input; ``csi``: its setting, named in the rows)."""
-    from ..training import evaluate_policy
-
-    t0 = time.perf_counter()
-    rate = evaluate_policy(run_dir, channels, refine_steps=1, noise_sigma=0.0, device=device, estimates=estimates)[0]
-    ms = 1e3 * (time.perf_counter() - t0) / channels.batch_size
-    return scheme_rows(POLICY, rate, bandwidth_hz=bandwidth_hz, solve_time_ms=ms, distance_m=distance_m, csi=csi)
-
-
 def csi_estimates(cfg: DictConfig, channels, seed: int):
     """The BS's estimate of a curve's channel set under its ``csi`` (``csi_nmse=`` in the panel / curve
     overrides; :func:`ris_thz.channel.csi.estimate_or_none` with the set's seed); None with perfect CSI."""
@@ -250,38 +283,34 @@ def csi_estimates(cfg: DictConfig, channels, seed: int):
 
 
 # ---- the three kinds --------------------------------------------------------------------------------
-def run_distance(base: list[str], cfg: DictConfig, out: Path, bar, pbase: list[str] | None = None) -> list[dict]:
-    """results.csv rows of a distance figure; ``pbase``: the overrides policy runs start from
-    (:func:`policy_base`; None -> ``base``)."""
+def run_distance(plan: FigurePlan, out: Path, bar) -> list[dict]:
+    """results.csv rows of a distance figure (:func:`figure_plan`)."""
+    cfg = plan.cfg
     fig = cfg.figure
     device = resolve_device(cfg.device)
-    drl_d = [float(d) for d in (fig.drl_distances or fig.distances)]
     rows: list[dict] = []
     options = OmegaConf.to_container(fig.solver_options, resolve=True) if fig.solver_options else {}
-    for part, panel, curve in tasks(fig):
-        overrides = list(base) + list(panel.overrides) + list(curve.overrides)
-        pcfg = compose(overrides)
+    for task in plan.tasks:
+        panel, curve = task.panel, task.curve
+        pcfg = compose(task.overrides)
         save_point_config(out, panel, curve, pcfg)
         scenario = as_scenario_config(pcfg.scenario)
         channel_seed = heldout_seed(pcfg)  # every curve's channel set (and the online DRL runs')
-        distances = drl_d if curve.method == "drl" else [float(d) for d in fig.distances]
         if curve.method == POLICY:  # trained once, then evaluated at every distance below
             run_dir = policy_run_dir(out, panel, curve)
             d_train, d_range = policy_distance(fig, pcfg), policy_distance_range(fig)
             where = f"over d={d_range[0]:g}-{d_range[1]:g} m" if d_range else f"at d={d_train:g} m"
             bar.set_postfix_str(f"{panel.label[:30]} | {curve.label[:28]} | training {where}")
-            train_policy(compose(list(pbase if pbase is not None else base) + list(panel.overrides)
-                                 + list(curve.overrides) + policy_overrides(fig, cfg.scale)),
-                         run_dir, distance=d_train, seed=int(pcfg.seed), num_channels=int(fig.num_channels),
-                         distance_range=d_range)
+            train_policy(compose(task.policy_overrides), run_dir, distance=d_train, seed=int(pcfg.seed),
+                         num_channels=int(fig.num_channels), distance_range=d_range)
             bar.update(1)
-        for d in distances:
+        for d in task.distances:
             bar.set_postfix_str(f"{panel.label[:30]} | {curve.label[:28]} | d={d:g} m")
             sc = dataclasses.replace(scenario, distance_m=d)
             if curve.method == "drl":
                 run_dir = out / "drl" / slug(panel.label) / slug(curve.label) / f"d{d:g}"
                 t0 = time.perf_counter()
-                res = run_drl(compose(overrides + list(fig.drl_overrides)), run_dir, distance=d,
+                res = run_drl(compose(task.drl_overrides), run_dir, distance=d,
                               seed=int(pcfg.seed), num_channels=int(fig.num_channels))
                 ms = 1e3 * (time.perf_counter() - t0) / int(fig.num_channels)
                 rate = res["best_sum_rate"]
@@ -289,9 +318,11 @@ def run_distance(base: list[str], cfg: DictConfig, out: Path, bar, pbase: list[s
             else:
                 channels = heldout_channels(sc, int(fig.num_channels), channel_seed, device)
                 estimates = csi_estimates(pcfg, channels, channel_seed)  # csi_nmse=...: a curve override too
-                if curve.method == POLICY:
-                    new = policy_rows(run_dir, channels, bandwidth_hz=sc.bandwidth_hz, distance_m=d, device=device,
-                                      estimates=estimates, csi=pcfg.get("csi"))
+                if curve.method == POLICY:  # its single deterministic action
+                    from ..training.policy import policy_rows
+
+                    new = policy_rows(run_dir, channels, label=POLICY, bandwidth_hz=sc.bandwidth_hz, distance_m=d,
+                                      refine_steps=1, noise_sigma=0.0, estimates=estimates, csi=pcfg.get("csi"))
                 else:
                     new = run_schemes(channels, [curve.method], power=tx_power_w(sc), bandwidth_hz=sc.bandwidth_hz,
                                       solver_options=options, seed=channel_seed, distance_m=d, estimates=estimates,
@@ -303,15 +334,15 @@ def run_distance(base: list[str], cfg: DictConfig, out: Path, bar, pbase: list[s
     return rows
 
 
-def run_training_curves(base: list[str], cfg: DictConfig, out: Path, bar) -> list[dict]:
+def run_training_curves(plan: FigurePlan, out: Path, bar) -> list[dict]:
     """Reward-vs-step rows (kind ``steps``) or average-reward samples (kind ``cdf``) of every DRL curve."""
-    fig = cfg.figure
+    fig = plan.cfg.figure
     rows: list[dict] = []
-    for part, panel, curve in tasks(fig):
+    for task in plan.tasks:
+        panel, curve = task.panel, task.curve
         if curve.method != "drl":
             raise ValueError(f"{fig.name}: kind {fig.kind!r} needs method=drl curves, got {curve.method!r}")
-        overrides = list(base) + list(panel.overrides) + list(curve.overrides)
-        pcfg = compose(overrides + list(fig.drl_overrides))
+        pcfg = compose(task.drl_overrides)
         save_point_config(out, panel, curve, pcfg)
         for seed in fig.seeds:
             bar.set_postfix_str(f"{curve.label[:40]} | seed {seed}")
@@ -402,23 +433,17 @@ def run_figure(name: str, scale: str, out_root: Path, cli_overrides: list[str] =
 
     Returns the figure directory. Plotting is separate (:mod:`.plotting`), from the files only.
     """
-    cfg = compose_figure(name, scale, cli_overrides)
-    fig = cfg.figure
-    if fig.kind not in KINDS:
-        raise ValueError(f"figure.kind: expected one of {list(KINDS)}, got {fig.kind!r}")
-    if fig.drl_method not in (POLICY, "drl"):
-        raise ValueError(f"figure.drl_method: expected 'policy' or 'drl', got {fig.drl_method!r}")
-    base = [f"+experiment={name}", f"scale={scale}"] + scale_overrides(cfg, scale, cli_overrides) + list(cli_overrides)
-    pbase = policy_base(cfg, name, scale, cli_overrides)
+    plan = figure_plan(name, scale, cli_overrides)
+    cfg, fig, base, pbase = plan.cfg, plan.cfg.figure, plan.base, plan.pbase
     out = Path(out_root) / name
     out.mkdir(parents=True, exist_ok=True)
     write_text_atomic(out / "config.yaml", OmegaConf.to_yaml(cfg, resolve=True))
     t0 = time.perf_counter()
     with tqdm(total=count_units(fig), desc=name, disable=not progress, dynamic_ncols=True) as bar:
         if fig.kind == "distance":
-            rows = run_distance(base, cfg, out, bar, pbase)
+            rows = run_distance(plan, out, bar)
         else:
-            rows = run_training_curves(base, cfg, out, bar) if fig.kind != "wideband" else run_wideband_figure(
+            rows = run_training_curves(plan, out, bar) if fig.kind != "wideband" else run_wideband_figure(
                 base, cfg, out, bar, pbase)
     wall = time.perf_counter() - t0
     suffix = "" if fig.part is None else f".part{fig.part}"
@@ -434,7 +459,7 @@ def run_figure(name: str, scale: str, out_root: Path, cli_overrides: list[str] =
 
 def run_wideband_figure(base: list[str], cfg: DictConfig, out: Path, bar, pbase: list[str] | None = None
                         ) -> list[dict]:
-    """``kind: wideband`` (issue 13): :func:`ris_thz.experiments.wideband.run_wideband` (``method: policy`` curves
+    """``kind: wideband``: :func:`ris_thz.experiments.wideband.run_wideband` (``method: policy`` curves
     train from ``pbase`` with this module's policy helpers)."""
     from .wideband import run_wideband
 

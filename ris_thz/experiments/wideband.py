@@ -1,4 +1,4 @@
-"""Figure ``fig_wideband`` (issue 13): throughput and coverage range at 1 Gbps vs bandwidth and vs N_i for a
+"""Figure ``fig_wideband``: throughput and coverage range at 1 Gbps vs bandwidth and vs N_i for a
 frequency-flat RIS designed at the carrier, the wideband design, the true-time-delay RIS and a per-subcarrier
 (frequency-selective) bound, all with OFDM precoders; does the paper's 12 GHz narrowband assumption hold?
 
@@ -69,7 +69,7 @@ def count_units(fig, task_list) -> int:
     return len(panels) * (len(s["bandwidths_ghz"]) * len(s["distances"]) + len(s["ris_elements"])) + policies
 
 
-def _points(s: dict) -> list[tuple[str, float, int | None, float]]:
+def points(s: dict) -> list[tuple[str, float, int | None, float]]:
     """(sweep, bandwidth GHz, N_i or None = the panel's, distance m) of one panel."""
     pts = [("bandwidth", float(b), None, float(d)) for b in s["bandwidths_ghz"] for d in s["distances"]]
     ref_bw, ref_d = float(s["ref_bandwidth_ghz"]), float(s["ref_distance"])
@@ -113,7 +113,7 @@ def run_wideband(base: list[str], cfg, out: Path, bar, *, compose, save_point_co
                 policy_dirs[curve.label] = train_wideband_policy(base if pbase is None else pbase, cfg, out, panel,
                                                                  curve, ps, compose, policy_helpers)
                 bar.update(1)
-        for j, (sweep, bw, n_i, d) in enumerate(_points(ps)):
+        for j, (sweep, bw, n_i, d) in enumerate(points(ps)):
             sc = dataclasses.replace(sc0, bandwidth_hz=bw * 1e9, subcarriers=int(ps["subcarriers"]), distance_m=d,
                                      ris_elements=sc0.ris_elements if n_i is None else n_i,
                                      ris_rows=sc0.ris_rows if n_i is None else None)

@@ -8,7 +8,7 @@ Modes (the result is always labelled ``<algorithm>_<mode>``, never mixed):
   * ``online``: the env serves the evaluation channel set itself (env b <-> channel b); the result is the best
     feasible action reached per channel within the training budget (exploration included).
 Both are compared against ``eval_schemes`` and random search with as many tries on the very same channels.
-Wideband (``subcarriers`` > 1, issue 13): the held-out set is wideband, every rate is the band rate and the
+Wideband (``subcarriers`` > 1): the held-out set is wideband, every rate is the band rate and the
 classical schemes are the wideband ones (:mod:`ris_thz.evaluation.wideband`).
 """
 
@@ -36,7 +36,7 @@ from ..logger import MetricsLogger
 from ..preflight import check_train_memory
 from ..rundir import STOP, RunInterrupted, prepare_run_dir, safe_print, signal_name, write_json_atomic
 from .ddpg import METRIC_FIELDS
-from .policy import evaluate_policy, policy_steps
+from .policy import evaluate_learner, policy_steps
 from .registry import get_agent
 from .resume import REPLAY_NAME, load_rng_state, rng_state
 from .state import RunState, TrainContext
@@ -44,14 +44,16 @@ from .state import RunState, TrainContext
 log = logging.getLogger(__name__)
 
 
-def resolve_run(cfg: DictConfig, out_dir: str | Path) -> tuple[DictConfig, Path, dict | None]:
+def resolve_run(cfg: DictConfig, out_dir: str | Path, state: dict | None = None
+                ) -> tuple[DictConfig, Path, dict | None]:
     """(effective config, run dir, checkpoint state or None): a resumed run continues with the config it
-    started with, in its own dir."""
+    started with, in its own dir; ``state``: its checkpoint when the caller has read it already."""
     if not cfg.get("resume"):
         check_composed(cfg)
         check_train_memory(cfg, only=("num_envs",))  # before the replay check, which would blame its buffer
         return effective_config(cfg), Path(out_dir), None
-    state = load_checkpoint(cfg.resume)
+    if state is None:
+        state = load_checkpoint(cfg.resume)
     saved = structured_config(state["config"])
     with open_dict(saved):
         saved.resume = cfg.resume
@@ -133,9 +135,11 @@ def load_replay_file(run_dir: Path, state: dict) -> None:
     state.setdefault("trainer", {})["replay"] = saved["replay"]
 
 
-def run(cfg: DictConfig, out_dir: str | Path, *, progress: bool = True) -> dict[str, Any]:
-    """Train, checkpoint, evaluate; returns the summary dict (also written to ``summary.json``)."""
-    cfg, out_dir, resume_state = resolve_run(cfg, out_dir)
+def run(cfg: DictConfig, out_dir: str | Path, *, progress: bool = True,
+        resume_state: dict | None = None) -> dict[str, Any]:
+    """Train, checkpoint, evaluate; returns the summary dict (also written to ``summary.json``).
+    ``resume_state``: the checkpoint of ``cfg.resume`` when the caller has read it (read here otherwise)."""
+    cfg, out_dir, resume_state = resolve_run(cfg, out_dir, resume_state)
     device = resolve_device(cfg.device)
     check_train_memory(cfg)  # pre-flight: refused with the dominating key before anything is allocated
     set_threads(cfg)
@@ -173,7 +177,8 @@ def run(cfg: DictConfig, out_dir: str | Path, *, progress: bool = True) -> dict[
             name = signal_name(STOP.requested)
             raise RunInterrupted(STOP.requested, f"{name} at step {state.step} of {ctx.total_steps}: "
                                  f"{CHECKPOINT_NAME} saved in {out}; continue with resume={out}")
-        summary = evaluate_run(cfg, out, label, eval_set, eval_seed, state, device)
+        summary = evaluate_run(cfg, label, eval_set, eval_seed, state, device, learner,
+                               getattr(env, "norm_stats", None))
         summary["train"] = train_summary(stats, state, learner, int(env.batch_size[0]))
         n = realisations_of(eval_set)  # wall time of each phase; every scheme's share from its ms per channel
         summary["phase_seconds"] = {"train": t_eval - t_train, "evaluate": time.perf_counter() - t_eval,
@@ -189,29 +194,32 @@ def run(cfg: DictConfig, out_dir: str | Path, *, progress: bool = True) -> dict[
     return summary
 
 
-def evaluate_run(cfg: DictConfig, out: Path, label: str, eval_set, eval_seed: int, state: RunState, device) -> dict:
+def evaluate_run(cfg: DictConfig, label: str, eval_set, eval_seed: int, state: RunState, device, learner,
+                 norm_stats: dict | None) -> dict:
     """The run's result on its held-out set (online: the best action reached in training; heldout: the
-    checkpointed policy's best of ``budget.eval_refine_steps`` steps) and its single action, beside the
+    trained ``learner``'s best of ``budget.eval_refine_steps`` steps, served as its checkpoint would be:
+    :func:`.policy.evaluate_learner` with the training env's ``norm_stats``) and its single action, beside the
     classical schemes and random search with as many tries."""
     scenario = as_scenario_config(cfg.scenario)
     steps = policy_steps(cfg)
     estimates = estimate_or_none(eval_set, cfg.get("csi"), eval_seed)  # imperfect CSI: what all schemes see
     t0 = time.perf_counter()
     single = None
-    timing: dict = {}  # the policy's inference per channel, its checkpoint load / env build apart
+    timing: dict = {}  # the policy's inference per channel, its env build apart
     if cfg.mode == "online":
         rate, tries = state.best.sum_rate.cpu(), state.step
     else:
-        rate, _, phases = evaluate_policy(out, eval_set, refine_steps=steps, device=device, estimates=estimates,
-                                          timing=timing)
+        rate, _, phases = evaluate_learner(learner, cfg, eval_set, norm_stats=norm_stats, refine_steps=steps,
+                                           device=device, estimates=estimates, timing=timing)
         tries = steps
         if steps == 1 and not float(cfg.agent.get("eval_noise_sigma", 0.0)):
             single, single_phases = rate, phases  # one noiseless step is the single action: do not run it twice
     ms = timing.get("inference_ms_per_channel", 1e3 * (time.perf_counter() - t0) / realisations_of(eval_set))
     single_timing: dict = dict(timing) if single is not None else {}
     if single is None:
-        single, _, single_phases = evaluate_policy(out, eval_set, refine_steps=1, device=device, noise_sigma=0.0,
-                                                   estimates=estimates, timing=single_timing)
+        single, _, single_phases = evaluate_learner(learner, cfg, eval_set, norm_stats=norm_stats, refine_steps=1,
+                                                    device=device, noise_sigma=0.0, estimates=estimates,
+                                                    timing=single_timing)
     if int(scenario.subcarriers) > 1:  # wideband: band rates beside the wideband schemes on the same draws
         from ..evaluation.wideband import wideband_heldout, wideband_policy_summary
 
