@@ -22,20 +22,8 @@ import torch
 from .absorption import ABSORPTION_MODELS, molecular_absorption
 from .config import as_scenario_config
 from .container import Channels, concat_channels
-from .fading import carrier_phase, link_amplitude, rician_fading
-from .geometry import (
-    PLACEMENTS,
-    RIS_FACINGS,
-    USER_LAYOUTS,
-    USER_POSITIONS,
-    WAVEFRONTS,
-    draw_user_positions,
-    link_geometry,
-    ris_shape,
-    scenario_layout,
-)
+from .geometry import PLACEMENTS, RIS_FACINGS, USER_LAYOUTS, USER_POSITIONS, WAVEFRONTS, ris_shape
 from .iid import sample_iid_channels
-from .multiray import draw_scatterers, multiray_nlos
 from .pathloss import ELEMENT_MODELS, noise_power_w
 from .random import draw_device
 from .ris_hardware import hardware_from_scenario
@@ -59,7 +47,7 @@ def _check(name: str, ok: bool, requirement: str, value) -> None:
 IID_FIELDS = {"name", "kind", "num_hops", "users", "antennas", "ris_elements", "snr_db", "direct_link", "dtype",
               "bandwidth_hz"}  # what kind=iid reads (bandwidth_hz: throughput = bandwidth x sum rate)
 GEOMETRIC_ONLY_SKIPPED = {"snr_db"}  # what kind=geometric never reads
-# The RIS element hardware (issue 12) acts for both kinds (feasible_phases, ris_thz.channel.ris_hardware).
+# The RIS element hardware acts for both kinds (feasible_phases, ris_thz.channel.ris_hardware).
 IID_FIELDS |= {"phase_bits", "ris_amplitude", "ris_beta_min", "ris_phi_rad", "ris_alpha"}
 
 
@@ -92,7 +80,7 @@ def validate_scenario(cfg) -> None:
     for name in ("users", "antennas", "ris_elements"):
         _check(name, int(getattr(cfg, name)) >= 1, "an integer >= 1", getattr(cfg, name))
     ris_shape(cfg.ris_elements, cfg.ris_rows)  # rows x cols must tile N_i
-    hardware_from_scenario(cfg)  # phase_bits, ris_amplitude, ris_beta_min, ris_phi_rad, ris_alpha (issue 12)
+    hardware_from_scenario(cfg)  # phase_bits, ris_amplitude, ris_beta_min, ris_phi_rad, ris_alpha
     _check_unused_fields(cfg)
     if cfg.kind == "iid":
         return
@@ -122,7 +110,7 @@ def validate_scenario(cfg) -> None:
 
 
 def _validate_wideband(cfg) -> None:
-    """The wideband keys (issue 13): ``subcarriers`` S >= 1, ``delay_spread_s`` >= 0, the band inside (0, 2 f_c)."""
+    """The wideband keys: ``subcarriers`` S >= 1, ``delay_spread_s`` >= 0, the band inside (0, 2 f_c)."""
     _check("subcarriers", int(cfg.subcarriers) == cfg.subcarriers and int(cfg.subcarriers) >= 1,
            "an integer >= 1 (1 = narrowband)", cfg.subcarriers)
     _check("delay_spread_s", math.isfinite(cfg.delay_spread_s) and cfg.delay_spread_s >= 0,
@@ -217,15 +205,15 @@ def sample_channels(
             direct_link=bool(cfg.direct_link),
         ).to(device)
         ch.meta.update(scenario=cfg.name, kind="iid")
-        ch.ris_hardware = hardware_from_scenario(cfg)  # the RIS elements the channels are served by (issue 12)
+        ch.ris_hardware = hardware_from_scenario(cfg)  # the RIS elements the channels are served by
         return ch
-    if int(cfg.subcarriers) > 1:  # wideband OFDM (issue 13); S = 1 stays on the narrowband path below
+    if int(cfg.subcarriers) > 1:  # wideband OFDM: S subcarriers; S = 1 is the carrier alone (_sample_geometric)
         from .wideband import sample_wideband_channels
 
         ch = sample_wideband_channels(cfg, int(batch_size), generator=generator, device=device)
     else:
-        ch = _sample_geometric(cfg, int(batch_size), generator, device, dtype)
-    ch.ris_hardware = hardware_from_scenario(cfg)  # the RIS elements the channels are served by (issue 12)
+        ch = _sample_geometric(cfg, int(batch_size), generator, device)
+    ch.ris_hardware = hardware_from_scenario(cfg)  # the RIS elements the channels are served by
     return ch
 
 
@@ -256,65 +244,16 @@ def sample_over_distances(cfg, batch_size: int, distance_range, *, generator: to
     return out
 
 
-def _sample_geometric(cfg, batch_size: int, generator, device, dtype) -> Channels:
-    layout = scenario_layout(cfg)
-    lam = layout.wavelength_m
-    kappa = absorption_coefficient(cfg)
-    common = dict(frequency_hz=cfg.frequency_hz, kappa_per_m=kappa, element_model=cfg.element_model,
-                  spacing_wl=cfg.element_spacing_wl, cos_q_exponent=cfg.cos_q_exponent)
-    multiray = cfg.small_scale == "multiray"
-    ray_args = dict(common, wavelength_m=lam, dtype=dtype, roughness_m=cfg.scatterer_roughness_m,
-                    refractive_index=complex(cfg.scatterer_refractive_index, -cfg.scatterer_extinction))
-    num_hops, B, K = int(cfg.num_hops), batch_size, int(cfg.users)
+NARROWBAND_META = ("scenario", "kind", "wavelength_m", "kappa_per_m", "bs_position", "ris_centres", "user_centre")
 
-    # (positions [.., n, 3], normal or None) of the chain's nodes: BS, RIS_1 .. RIS_I
-    nodes = [(layout.bs_elements(cfg.antennas).to(device), None)]
-    for i in range(num_hops):
-        nodes.append((layout.ris_elements(i).to(device), layout.ris_normals[i].to(device)))
 
-    def link(tx, rx, rx_normal, k_factor, shape):
-        """One link: LoS from exact geometry, then Rician (eq. sys_11) or LoS + scattered rays."""
-        (tx_pos, tx_normal) = tx
-        geom = link_geometry(tx_pos, rx, tx_normal=tx_normal, rx_normal=rx_normal, wavefront=cfg.wavefront)
-        amp = link_amplitude(geom, **common)
-        phase = carrier_phase(geom.phase_distance, lam, dtype)
-        if not multiray:
-            return rician_fading(amp, phase, k_factor, shape, generator, device)
-        los = (amp.to(phase.real.dtype) * phase).expand(shape)
-        if cfg.num_scatterers == 0:
-            return los.contiguous()
-        batch_tx = tx_pos.mean(-2).expand(*shape[:-2], 3)
-        batch_rx = rx.mean(-2).expand(*shape[:-2], 3)
-        scat = draw_scatterers(batch_tx, batch_rx, int(cfg.num_scatterers), generator).to(device)
-        nlos = multiray_nlos(tx_pos, rx, scat, tx_normal=tx_normal, rx_normal=rx_normal, **ray_args)
-        return los + nlos
+def _sample_geometric(cfg, batch_size: int, generator, device) -> Channels:
+    """The geometric scenario at its carrier f_c: :func:`ris_thz.channel.wideband.sample_frequencies` at the one
+    frequency f_c (the same links, fading, users, scatterers and blockage, bit for bit the narrowband model of
+    eqs. sys_11 and modelthz1-5), with a narrowband ``meta``: ``kappa_per_m`` one number, no subcarrier keys."""
+    from .wideband import sample_frequencies
 
-    H = []
-    for i in range(num_hops):
-        rx_pos, rx_normal = nodes[i + 1]
-        H.append(link(nodes[i], rx_pos, rx_normal, cfg.rician_k_h, (B, rx_pos.shape[0], nodes[i][0].shape[0])))
-
-    users = draw_user_positions(cfg, layout, B, generator, device)[:, :, None, :]  # [B, K, 1, 3]: one element each
-    g = None
-    if num_hops:
-        n_last = nodes[-1][0].shape[0]
-        g = link(nodes[-1], users, None, cfg.rician_k_g, (B, K, 1, n_last)).squeeze(-2)
-    w = link(nodes[0], users, None, cfg.rician_k_w, (B, K, 1, int(cfg.antennas))).squeeze(-2)
-    if cfg.direct_blockage_db > 0:
-        w = w * 10.0 ** (-cfg.direct_blockage_db / 20.0)
-    if cfg.extra_loss_db > 0:  # receiver-side loss, once on every path into a user (RIS chain and direct link)
-        g, w = receiver_loss(g, cfg.extra_loss_db), receiver_loss(w, cfg.extra_loss_db)
-    if cfg.blockage_probability > 0:
-        rand_device = draw_device(generator, device)
-        blocked = torch.rand(B, K, 1, generator=generator, device=rand_device) < cfg.blockage_probability
-        w = w.masked_fill(blocked.to(device), 0)
-    meta = {
-        "scenario": cfg.name,
-        "kind": "geometric",
-        "wavelength_m": lam,
-        "kappa_per_m": kappa,
-        "bs_position": layout.bs_position,
-        "ris_centres": layout.ris_centres,
-        "user_centre": layout.user_centre,
-    }
-    return Channels(H=H, g=g, w=w, noise_power=scenario_noise_power_w(cfg), meta=meta)
+    carrier = torch.tensor([float(cfg.frequency_hz)], dtype=torch.float64)
+    ch = sample_frequencies(cfg, batch_size, carrier, generator=generator, device=device)
+    ch.meta = {**{k: ch.meta[k] for k in NARROWBAND_META}, "kappa_per_m": ch.meta["kappa_per_m"][0]}
+    return ch

@@ -1,4 +1,4 @@
-"""Wideband OFDM channels (issue 13): S subcarriers across the bandwidth, every LoS / multi-ray phase and delay,
+"""Wideband OFDM channels: S subcarriers across the bandwidth, every LoS / multi-ray phase and delay,
 the spreading loss, the element gains and the molecular absorption evaluated per subcarrier, and a
 tapped-delay NLoS component that correlates the subcarriers as a delay spread says.
 
@@ -262,7 +262,7 @@ def sample_wideband(cfg, batch_size: int, *, generator=None, device=None) -> tup
     centre = Channels([h[centre_rows] for h in both.H], both.g[centre_rows], both.w[centre_rows], both.noise_power,
                       dict(meta, subcarriers=1, frequencies_hz=meta["frequencies_hz"][S:],
                            kappa_per_m=meta["kappa_per_m"][S:]))
-    band.ris_hardware = centre.ris_hardware = hardware_from_scenario(cfg)  # the RIS elements of both (issue 12)
+    band.ris_hardware = centre.ris_hardware = hardware_from_scenario(cfg)  # the RIS elements of both
     return band, centre
 
 
