@@ -288,11 +288,15 @@ class FastDDPG:
         self.actor_params = [p for p in loss.actor_network_params.values(True, True) if p.requires_grad]
         if not updater.initialized:
             updater.init_()
+        # what SoftUpdate moves: every trainable parameter of actor and critic towards its target twin (the
+        # loss's public parameter sets; buffers such as batch-norm statistics are not soft-updated)
         self.sources, self.targets = [], []
-        for key, param in updater._sources.items(True, True):
-            self.sources.append(param.data)
-            self.targets.append(updater._targets.get(f"target_{key}" if isinstance(key, str)
-                                                     else (f"target_{key[0]}", *key[1:])).data)
+        for name in ("actor_network", "value_network"):
+            source, target = getattr(loss, f"{name}_params"), getattr(loss, f"target_{name}_params")
+            for key, param in source.items(True, True):
+                if param.requires_grad:
+                    self.sources.append(param.data)
+                    self.targets.append(target.get(key).data)
         self.weight = 1 - updater.eps
         self._value_core, self._actor_core = self._loss_value, self._loss_actor  # eager; see compile()
 
