@@ -30,7 +30,6 @@ from .ris_hardware import hardware_from_scenario
 
 KINDS = ("geometric", "iid")
 SMALL_SCALE_MODELS = ("rician", "multiray")
-Tensor = torch.Tensor
 DTYPES = {"complex64": torch.complex64, "complex128": torch.complex128}
 
 
@@ -137,23 +136,6 @@ def scenario_noise_power_w(cfg) -> float:
     if cfg.kind == "iid":
         return 1.0
     return noise_power_w(cfg.bandwidth_hz, cfg.noise_psd_dbm_hz, cfg.noise_figure_db)
-
-
-def receiver_loss(channel: Tensor | None, loss_db: float) -> Tensor | None:
-    r"""Apply ``scenario.extra_loss_db`` L to a link into the users: amplitude :math:`10^{-L/20}` (power :math:`10^{-L/10}`).
-
-    It hits every user's received signal once, through every path (g_k of the last RIS and the direct w_k), so
-    for the rates it is the same as a noise figure higher by L dB. It stands for what the paper's budget leaves
-    out (implementation, polarisation, pointing or body losses); ``scenario=paper_calibrated`` fits L so that the
-    paper's 1 Gbps crossings fall inside its 1-20 m axis (:mod:`ris_thz.experiments.calibrate`).
-
-    Args:
-        channel: complex tensor (any shape) or None (no RIS: g is None).
-        loss_db: L >= 0 in dB.
-    """
-    if channel is None:
-        return None
-    return channel * 10.0 ** (-float(loss_db) / 20.0)
 
 
 def absorption_coefficient(cfg) -> float:

@@ -54,7 +54,7 @@ from .container import Channels
 from .fading import carrier_phase, link_amplitude, rician_weights
 from .geometry import Layout, draw_user_positions, link_geometry, scenario_layout
 from .multiray import draw_scatterers, multiray_nlos
-from .pathloss import noise_power_w
+from .pathloss import noise_power_w, receiver_loss
 from .random import draw_device, real_dtype
 from .ris_hardware import hardware_from_scenario
 
@@ -220,9 +220,8 @@ def sample_frequencies(cfg, batch_size: int, frequencies_hz: Tensor, *, generato
     w = _fold(link(nodes[0], users, None, cfg.rician_k_w, (K, 1, int(cfg.antennas))).squeeze(-2))
     if cfg.direct_blockage_db > 0:
         w = w * 10.0 ** (-cfg.direct_blockage_db / 20.0)
-    if cfg.extra_loss_db > 0:  # scenario.receiver_loss (that module imports this one)
-        loss = 10.0 ** (-float(cfg.extra_loss_db) / 20.0)
-        g, w = (None if g is None else g * loss), w * loss
+    if cfg.extra_loss_db > 0:  # receiver-side loss, once on every path into a user (RIS chain and direct link)
+        g, w = receiver_loss(g, cfg.extra_loss_db), receiver_loss(w, cfg.extra_loss_db)
     if cfg.blockage_probability > 0:  # a blocked user is blocked on every subcarrier
         blocked = torch.rand(B, K, 1, generator=generator, device=draw_device(generator, device))
         blocked = (blocked < cfg.blockage_probability).to(device).repeat_interleave(Fn, 0)

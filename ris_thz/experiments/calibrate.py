@@ -161,7 +161,7 @@ def fit_extra_loss(cfg=None, anchor_m: float = DEFAULT_ANCHOR_M, axis_max_m: flo
     crossing lying on the paper's axis (<= ``axis_max_m``; without the constraint the two-hop crossing lands
     beyond 20 m because no RIS reaches less far relative to two hops than the paper's ratio says).
 
-    L adds to the SNR threshold of every curve alike (:func:`ris_thz.channel.scenario.receiver_loss`), so the
+    L adds to the SNR threshold of every curve alike (:func:`ris_thz.channel.pathloss.receiver_loss`), so the
     curves are computed once at L = 0 and the crossing at threshold + L is read off them; a golden-section search
     over L in [0, 80] dB minimises the objective; the crossings at the optimum are then re-computed exactly
     (:func:`coverage_distance` with ``extra_loss_db = L``).
