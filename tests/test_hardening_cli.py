@@ -29,7 +29,7 @@ TRAIN_BAD = [
     (["userz=4"], "userz", "did you mean 'users'?"),
     (["scenario.noise_figre_db=1"], "scenario.noise_figre_db", "did you mean 'scenario.noise_figure_db'"),
     (["agent=sumrate", "agent.batch_size=3"], "agent.batch_size", "not a key of the selected agent preset"),
-    (["scenario=nope"], "scenario", "no option 'nope'; available: iid, paper"),
+    (["scenario=nope"], "scenario", "no option 'nope'; available: file, iid, paper"),
     (["agent=nope"], "agent", "no option 'nope'; available: ddpg, ddpg_paper, sumrate, td3"),
     (["users=[1,"], "users=[1,", "cannot parse this override"),
     (["hop=${nope}"], "hop", "Interpolation key 'nope' not found"),
@@ -317,7 +317,8 @@ def test_bad_input_through_a_real_subprocess(module, args, key, tmp_path):
     assert not (tmp_path / "hydra").exists() and not (tmp_path / "out").exists()
 
 
-@pytest.mark.parametrize("args,key", [(["userz=4"], "userz"), (["scale=nope"], "scale"), (["scenario=nope"], "scenario")])
+@pytest.mark.parametrize("args,key", [(["userz=4"], "userz"), (["scale=nope"], "scale"), (["scenario=nope"], "scenario"),
+                                      (["jobs=-1"], "jobs"), (["jobs=two"], "jobs")])
 def test_figures_app_bad_input_is_one_line_exit_2(tmp_path, args, key):
     code, err = cli_inprocess("ris_thz.figures", *args, hydra_dir=tmp_path / "h")
     lines = [l for l in err.splitlines() if l.strip()]
@@ -355,6 +356,8 @@ def test_physical_ranges_keep_every_preset_and_figure_valid():
     _reset_hydra()
     with initialize_config_dir(config_dir=CONF_DIR, version_base=None):
         for scenario in sorted(p.stem for p in (Path(CONF_DIR) / "scenario").glob("*.yaml")):
+            if scenario == "file":  # needs a channel-set file and has no distance (tests/test_channel_io.py)
+                continue
             distances = "[1,2,5,10,20]" if scenario != "iid" else "[]"
             validate_evaluate_config(compose("evaluate", overrides=[f"scenario={scenario}", f"distances={distances}"]))
         for overrides in (["tx_power_w=1e6", "csi_nmse=100", "scenario.noise_figure_db=100", "distances=[1]"],

@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+from typing import Callable, NamedTuple
 
 import torch
 
@@ -29,6 +30,18 @@ from .random import draw_device
 from .ris_hardware import hardware_from_scenario
 
 KINDS = ("geometric", "iid")
+
+
+class ExternalKind(NamedTuple):
+    """A scenario kind whose channels come from elsewhere: ``validate(cfg)`` checks its own fields (after the
+    sizes), ``sample(cfg, batch_size, split=, generator=, device=) -> Channels`` serves them."""
+
+    validate: Callable
+    sample: Callable
+
+
+# kind -> ExternalKind, registered by the module that implements it (ris_thz.channel.sources: file, raytraced)
+EXTERNAL_KINDS: dict[str, ExternalKind] = {}
 SMALL_SCALE_MODELS = ("rician", "multiray")
 DTYPES = {"complex64": torch.complex64, "complex128": torch.complex128}
 
@@ -46,23 +59,31 @@ def _check(name: str, ok: bool, requirement: str, value) -> None:
 IID_FIELDS = {"name", "kind", "num_hops", "users", "antennas", "ris_elements", "snr_db", "direct_link", "dtype",
               "bandwidth_hz"}  # what kind=iid reads (bandwidth_hz: throughput = bandwidth x sum rate)
 GEOMETRIC_ONLY_SKIPPED = {"snr_db"}  # what kind=geometric never reads
+SOURCE_ONLY_FIELDS = {"path", "channel_set", "raytrace"}  # what only kind=file / raytraced read
 # The RIS element hardware acts for both kinds (feasible_phases, ris_thz.channel.ris_hardware).
 IID_FIELDS |= {"phase_bits", "ris_amplitude", "ris_beta_min", "ris_phi_rad", "ris_alpha"}
 
 
 def _check_unused_fields(cfg) -> None:
     """Every scenario key acts or is refused: a field the scenario's kind never reads must keep its default."""
-    import dataclasses
-
     from .config import ScenarioConfig
 
+    every = {f.name for f in dataclasses.fields(ScenarioConfig)}
+    check_unread_fields(cfg, every - SOURCE_ONLY_FIELDS, "it acts with scenario.kind=file or raytraced only")
     if cfg.kind == "iid":
-        unused = [f for f in dataclasses.fields(ScenarioConfig) if f.name not in IID_FIELDS]
-        hint = "it acts in geometric scenarios only (scenario=paper, ...); iid channels are CN(0, 1) with snr_db"
+        check_unread_fields(cfg, IID_FIELDS, "it acts in geometric scenarios only (scenario=paper, ...); iid "
+                                             "channels are CN(0, 1) with snr_db")
     else:
-        unused = [f for f in dataclasses.fields(ScenarioConfig) if f.name in GEOMETRIC_ONLY_SKIPPED]
-        hint = "it acts with scenario=iid only; geometric scenarios set the SNR through tx_power_w and the link budget"
-    for field in unused:
+        check_unread_fields(cfg, every - GEOMETRIC_ONLY_SKIPPED,
+                            "it acts with scenario=iid only; geometric scenarios set the SNR through tx_power_w "
+                            "and the link budget")
+
+
+def check_unread_fields(cfg, read_fields, hint: str) -> None:
+    """ValueError naming the first scenario field outside ``read_fields`` that differs from its default."""
+    from .config import ScenarioConfig
+
+    for field in (f for f in dataclasses.fields(ScenarioConfig) if f.name not in read_fields):
         default = field.default if field.default is not dataclasses.MISSING else field.default_factory()
         if getattr(cfg, field.name) != default:
             raise ValueError(f"{field.name}: has no effect for kind={cfg.kind} ({hint}); drop the override, got "
@@ -72,7 +93,7 @@ def _check_unused_fields(cfg) -> None:
 def validate_scenario(cfg) -> None:
     """Raise ValueError naming the first invalid field of a ScenarioConfig (or a DictConfig / dict of one)."""
     cfg = as_scenario_config(cfg)
-    _choice("kind", cfg.kind, KINDS)
+    _choice("kind", cfg.kind, (*KINDS, *EXTERNAL_KINDS))
     _choice("dtype", cfg.dtype, DTYPES)
     for name in ("num_hops",):
         _check(name, int(getattr(cfg, name)) >= 0, "an integer >= 0", getattr(cfg, name))
@@ -80,6 +101,8 @@ def validate_scenario(cfg) -> None:
         _check(name, int(getattr(cfg, name)) >= 1, "an integer >= 1", getattr(cfg, name))
     ris_shape(cfg.ris_elements, cfg.ris_rows)  # rows x cols must tile N_i
     hardware_from_scenario(cfg)  # phase_bits, ris_amplitude, ris_beta_min, ris_phi_rad, ris_alpha
+    if cfg.kind in EXTERNAL_KINDS:  # channels from elsewhere: the kind checks its own fields
+        return EXTERNAL_KINDS[cfg.kind].validate(cfg)
     _check_unused_fields(cfg)
     if cfg.kind == "iid":
         return
@@ -152,7 +175,7 @@ def absorption_coefficient(cfg) -> float:
 
 
 def sample_channels(
-    cfg, batch_size: int, *, generator: torch.Generator | None = None, device=None
+    cfg, batch_size: int, *, generator: torch.Generator | None = None, device=None, split: str = "train"
 ) -> Channels:
     """Draw ``batch_size`` channel realisations of the scenario ``cfg``.
 
@@ -162,6 +185,8 @@ def sample_channels(
         batch_size: B >= 1.
         generator: seeded stream (:func:`make_generator`); the draws happen on its device, then move to ``device``.
         device: output device (default: the generator's device, else CPU).
+        split: ``train`` (a training draw) or ``heldout`` (the evaluation set); only the kinds that serve a
+            fixed channel set (``file``, ``raytraced``: :mod:`ris_thz.channel.sources`) read it.
 
     Returns:
         :class:`Channels` with ``H`` (I tensors [B, N_i, N_{i-1}]), ``g`` [B, K, N_I], ``w`` [B, K, M] of
@@ -173,6 +198,8 @@ def sample_channels(
     if device is None:
         device = draw_device(generator, torch.device("cpu"))
     device = torch.device(device)
+    if cfg.kind in EXTERNAL_KINDS:
+        return EXTERNAL_KINDS[cfg.kind].sample(cfg, int(batch_size), split=split, generator=generator, device=device)
     dtype = DTYPES[cfg.dtype]
     if cfg.kind == "iid":
         ch = sample_iid_channels(
@@ -226,7 +253,8 @@ def sample_over_distances(cfg, batch_size: int, distance_range, *, generator: to
     return out
 
 
-NARROWBAND_META = ("scenario", "kind", "wavelength_m", "kappa_per_m", "bs_position", "ris_centres", "user_centre")
+NARROWBAND_META = ("scenario", "kind", "wavelength_m", "kappa_per_m", "bs_position", "ris_centres", "user_centre",
+                   "user_positions_m")
 
 
 def _sample_geometric(cfg, batch_size: int, generator, device) -> Channels:

@@ -234,6 +234,7 @@ def sample_frequencies(cfg, batch_size: int, frequencies_hz: Tensor, *, generato
         "bs_position": layout.bs_position,
         "ris_centres": layout.ris_centres,
         "user_centre": layout.user_centre,
+        "user_positions_m": users[:, :, 0, :],  # [B, K, 3]: each realisation's users (at every frequency)
         "subcarriers": Fn,
         "frequencies_hz": [float(f) for f in freqs],
         "carrier_hz": f_c,
