@@ -23,21 +23,9 @@ import torch
 from .absorption import ABSORPTION_MODELS, molecular_absorption
 from .config import as_scenario_config
 from .container import Channels, concat_channels
-from .fading import carrier_phase, link_amplitude, rician_fading
-from .geometry import (
-    PLACEMENTS,
-    RIS_FACINGS,
-    USER_LAYOUTS,
-    USER_POSITIONS,
-    WAVEFRONTS,
-    draw_user_positions,
-    link_geometry,
-    ris_shape,
-    scenario_layout,
-)
+from .geometry import PLACEMENTS, RIS_FACINGS, USER_LAYOUTS, USER_POSITIONS, WAVEFRONTS, ris_shape
 from .iid import sample_iid_channels
-from .multiray import draw_scatterers, multiray_nlos
-from .pathloss import ELEMENT_MODELS, noise_power_w
+from .pathloss import ELEMENT_MODELS, noise_power_w, receiver_loss
 from .random import draw_device
 from .ris_hardware import hardware_from_scenario
 
@@ -55,7 +43,6 @@ class ExternalKind(NamedTuple):
 # kind -> ExternalKind, registered by the module that implements it (ris_thz.channel.sources: file, raytraced)
 EXTERNAL_KINDS: dict[str, ExternalKind] = {}
 SMALL_SCALE_MODELS = ("rician", "multiray")
-Tensor = torch.Tensor
 DTYPES = {"complex64": torch.complex64, "complex128": torch.complex128}
 
 
@@ -73,7 +60,7 @@ IID_FIELDS = {"name", "kind", "num_hops", "users", "antennas", "ris_elements", "
               "bandwidth_hz"}  # what kind=iid reads (bandwidth_hz: throughput = bandwidth x sum rate)
 GEOMETRIC_ONLY_SKIPPED = {"snr_db"}  # what kind=geometric never reads
 SOURCE_ONLY_FIELDS = {"path", "channel_set", "raytrace"}  # what only kind=file / raytraced read
-# The RIS element hardware (issue 12) acts for both kinds (feasible_phases, ris_thz.channel.ris_hardware).
+# The RIS element hardware acts for both kinds (feasible_phases, ris_thz.channel.ris_hardware).
 IID_FIELDS |= {"phase_bits", "ris_amplitude", "ris_beta_min", "ris_phi_rad", "ris_alpha"}
 
 
@@ -113,7 +100,7 @@ def validate_scenario(cfg) -> None:
     for name in ("users", "antennas", "ris_elements"):
         _check(name, int(getattr(cfg, name)) >= 1, "an integer >= 1", getattr(cfg, name))
     ris_shape(cfg.ris_elements, cfg.ris_rows)  # rows x cols must tile N_i
-    hardware_from_scenario(cfg)  # phase_bits, ris_amplitude, ris_beta_min, ris_phi_rad, ris_alpha (issue 12)
+    hardware_from_scenario(cfg)  # phase_bits, ris_amplitude, ris_beta_min, ris_phi_rad, ris_alpha
     if cfg.kind in EXTERNAL_KINDS:  # channels from elsewhere: the kind checks its own fields
         return EXTERNAL_KINDS[cfg.kind].validate(cfg)
     _check_unused_fields(cfg)
@@ -157,7 +144,7 @@ def _validate_network_hook(cfg) -> None:
 
 
 def _validate_wideband(cfg) -> None:
-    """The wideband keys (issue 13): ``subcarriers`` S >= 1, ``delay_spread_s`` >= 0, the band inside (0, 2 f_c)."""
+    """The wideband keys: ``subcarriers`` S >= 1, ``delay_spread_s`` >= 0, the band inside (0, 2 f_c)."""
     _check("subcarriers", int(cfg.subcarriers) == cfg.subcarriers and int(cfg.subcarriers) >= 1,
            "an integer >= 1 (1 = narrowband)", cfg.subcarriers)
     _check("delay_spread_s", math.isfinite(cfg.delay_spread_s) and cfg.delay_spread_s >= 0,
@@ -184,23 +171,6 @@ def scenario_noise_power_w(cfg) -> float:
     if cfg.kind == "iid":
         return 1.0
     return noise_power_w(cfg.bandwidth_hz, cfg.noise_psd_dbm_hz, cfg.noise_figure_db)
-
-
-def receiver_loss(channel: Tensor | None, loss_db: float) -> Tensor | None:
-    r"""Apply ``scenario.extra_loss_db`` L to a link into the users: amplitude :math:`10^{-L/20}` (power :math:`10^{-L/10}`).
-
-    It hits every user's received signal once, through every path (g_k of the last RIS and the direct w_k), so
-    for the rates it is the same as a noise figure higher by L dB. It stands for what the paper's budget leaves
-    out (implementation, polarisation, pointing or body losses); ``scenario=paper_calibrated`` fits L so that the
-    paper's 1 Gbps crossings fall inside its 1-20 m axis (:mod:`ris_thz.experiments.calibrate`).
-
-    Args:
-        channel: complex tensor (any shape) or None (no RIS: g is None).
-        loss_db: L >= 0 in dB.
-    """
-    if channel is None:
-        return None
-    return channel * 10.0 ** (-float(loss_db) / 20.0)
 
 
 def absorption_coefficient(cfg) -> float:
@@ -256,7 +226,7 @@ def sample_channels(
             direct_link=bool(cfg.direct_link),
         ).to(device)
         ch.meta.update(scenario=cfg.name, kind="iid")
-        ch.ris_hardware = hardware_from_scenario(cfg)  # the RIS elements the channels are served by (issue 12)
+        ch.ris_hardware = hardware_from_scenario(cfg)  # the RIS elements the channels are served by
         return ch
     if cfg.kind == "network":  # R RISs as a graph (ris_thz.channel.network)
         from .network import sample_network_channels
@@ -266,13 +236,13 @@ def sample_channels(
                                      receiver_loss=receiver_loss)
         ch.ris_hardware = hardware_from_scenario(cfg)
         return ch
-    if int(cfg.subcarriers) > 1:  # wideband OFDM (issue 13); S = 1 stays on the narrowband path below
+    if int(cfg.subcarriers) > 1:  # wideband OFDM: S subcarriers; S = 1 is the carrier alone (_sample_geometric)
         from .wideband import sample_wideband_channels
 
         ch = sample_wideband_channels(cfg, int(batch_size), generator=generator, device=device)
     else:
-        ch = _sample_geometric(cfg, int(batch_size), generator, device, dtype)
-    ch.ris_hardware = hardware_from_scenario(cfg)  # the RIS elements the channels are served by (issue 12)
+        ch = _sample_geometric(cfg, int(batch_size), generator, device)
+    ch.ris_hardware = hardware_from_scenario(cfg)  # the RIS elements the channels are served by
     return ch
 
 
@@ -303,66 +273,17 @@ def sample_over_distances(cfg, batch_size: int, distance_range, *, generator: to
     return out
 
 
-def _sample_geometric(cfg, batch_size: int, generator, device, dtype) -> Channels:
-    layout = scenario_layout(cfg)
-    lam = layout.wavelength_m
-    kappa = absorption_coefficient(cfg)
-    common = dict(frequency_hz=cfg.frequency_hz, kappa_per_m=kappa, element_model=cfg.element_model,
-                  spacing_wl=cfg.element_spacing_wl, cos_q_exponent=cfg.cos_q_exponent)
-    multiray = cfg.small_scale == "multiray"
-    ray_args = dict(common, wavelength_m=lam, dtype=dtype, roughness_m=cfg.scatterer_roughness_m,
-                    refractive_index=complex(cfg.scatterer_refractive_index, -cfg.scatterer_extinction))
-    num_hops, B, K = int(cfg.num_hops), batch_size, int(cfg.users)
+NARROWBAND_META = ("scenario", "kind", "wavelength_m", "kappa_per_m", "bs_position", "ris_centres", "user_centre",
+                   "user_positions_m")
 
-    # (positions [.., n, 3], normal or None) of the chain's nodes: BS, RIS_1 .. RIS_I
-    nodes = [(layout.bs_elements(cfg.antennas).to(device), None)]
-    for i in range(num_hops):
-        nodes.append((layout.ris_elements(i).to(device), layout.ris_normals[i].to(device)))
 
-    def link(tx, rx, rx_normal, k_factor, shape):
-        """One link: LoS from exact geometry, then Rician (eq. sys_11) or LoS + scattered rays."""
-        (tx_pos, tx_normal) = tx
-        geom = link_geometry(tx_pos, rx, tx_normal=tx_normal, rx_normal=rx_normal, wavefront=cfg.wavefront)
-        amp = link_amplitude(geom, **common)
-        phase = carrier_phase(geom.phase_distance, lam, dtype)
-        if not multiray:
-            return rician_fading(amp, phase, k_factor, shape, generator, device)
-        los = (amp.to(phase.real.dtype) * phase).expand(shape)
-        if cfg.num_scatterers == 0:
-            return los.contiguous()
-        batch_tx = tx_pos.mean(-2).expand(*shape[:-2], 3)
-        batch_rx = rx.mean(-2).expand(*shape[:-2], 3)
-        scat = draw_scatterers(batch_tx, batch_rx, int(cfg.num_scatterers), generator).to(device)
-        nlos = multiray_nlos(tx_pos, rx, scat, tx_normal=tx_normal, rx_normal=rx_normal, **ray_args)
-        return los + nlos
+def _sample_geometric(cfg, batch_size: int, generator, device) -> Channels:
+    """The geometric scenario at its carrier f_c: :func:`ris_thz.channel.wideband.sample_frequencies` at the one
+    frequency f_c (the same links, fading, users, scatterers and blockage, bit for bit the narrowband model of
+    eqs. sys_11 and modelthz1-5), with a narrowband ``meta``: ``kappa_per_m`` one number, no subcarrier keys."""
+    from .wideband import sample_frequencies
 
-    H = []
-    for i in range(num_hops):
-        rx_pos, rx_normal = nodes[i + 1]
-        H.append(link(nodes[i], rx_pos, rx_normal, cfg.rician_k_h, (B, rx_pos.shape[0], nodes[i][0].shape[0])))
-
-    users = draw_user_positions(cfg, layout, B, generator, device)[:, :, None, :]  # [B, K, 1, 3]: one element each
-    g = None
-    if num_hops:
-        n_last = nodes[-1][0].shape[0]
-        g = link(nodes[-1], users, None, cfg.rician_k_g, (B, K, 1, n_last)).squeeze(-2)
-    w = link(nodes[0], users, None, cfg.rician_k_w, (B, K, 1, int(cfg.antennas))).squeeze(-2)
-    if cfg.direct_blockage_db > 0:
-        w = w * 10.0 ** (-cfg.direct_blockage_db / 20.0)
-    if cfg.extra_loss_db > 0:  # receiver-side loss, once on every path into a user (RIS chain and direct link)
-        g, w = receiver_loss(g, cfg.extra_loss_db), receiver_loss(w, cfg.extra_loss_db)
-    if cfg.blockage_probability > 0:
-        rand_device = draw_device(generator, device)
-        blocked = torch.rand(B, K, 1, generator=generator, device=rand_device) < cfg.blockage_probability
-        w = w.masked_fill(blocked.to(device), 0)
-    meta = {
-        "scenario": cfg.name,
-        "kind": "geometric",
-        "wavelength_m": lam,
-        "kappa_per_m": kappa,
-        "bs_position": layout.bs_position,
-        "ris_centres": layout.ris_centres,
-        "user_centre": layout.user_centre,
-        "user_positions_m": users[:, :, 0, :],  # [B, K, 3]
-    }
-    return Channels(H=H, g=g, w=w, noise_power=scenario_noise_power_w(cfg), meta=meta)
+    carrier = torch.tensor([float(cfg.frequency_hz)], dtype=torch.float64)
+    ch = sample_frequencies(cfg, batch_size, carrier, generator=generator, device=device)
+    ch.meta = {**{k: ch.meta[k] for k in NARROWBAND_META}, "kappa_per_m": ch.meta["kappa_per_m"][0]}
+    return ch

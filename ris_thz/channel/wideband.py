@@ -1,4 +1,4 @@
-"""Wideband OFDM channels (issue 13): S subcarriers across the bandwidth, every LoS / multi-ray phase and delay,
+"""Wideband OFDM channels: S subcarriers across the bandwidth, every LoS / multi-ray phase and delay,
 the spreading loss, the element gains and the molecular absorption evaluated per subcarrier, and a
 tapped-delay NLoS component that correlates the subcarriers as a delay spread says.
 
@@ -54,7 +54,7 @@ from .container import Channels
 from .fading import carrier_phase, link_amplitude, rician_weights
 from .geometry import Layout, draw_user_positions, link_geometry, scenario_layout
 from .multiray import draw_scatterers, multiray_nlos
-from .pathloss import noise_power_w
+from .pathloss import noise_power_w, receiver_loss
 from .random import draw_device, real_dtype
 from .ris_hardware import hardware_from_scenario
 
@@ -220,9 +220,8 @@ def sample_frequencies(cfg, batch_size: int, frequencies_hz: Tensor, *, generato
     w = _fold(link(nodes[0], users, None, cfg.rician_k_w, (K, 1, int(cfg.antennas))).squeeze(-2))
     if cfg.direct_blockage_db > 0:
         w = w * 10.0 ** (-cfg.direct_blockage_db / 20.0)
-    if cfg.extra_loss_db > 0:  # scenario.receiver_loss (that module imports this one)
-        loss = 10.0 ** (-float(cfg.extra_loss_db) / 20.0)
-        g, w = (None if g is None else g * loss), w * loss
+    if cfg.extra_loss_db > 0:  # receiver-side loss, once on every path into a user (RIS chain and direct link)
+        g, w = receiver_loss(g, cfg.extra_loss_db), receiver_loss(w, cfg.extra_loss_db)
     if cfg.blockage_probability > 0:  # a blocked user is blocked on every subcarrier
         blocked = torch.rand(B, K, 1, generator=generator, device=draw_device(generator, device))
         blocked = (blocked < cfg.blockage_probability).to(device).repeat_interleave(Fn, 0)
@@ -235,6 +234,7 @@ def sample_frequencies(cfg, batch_size: int, frequencies_hz: Tensor, *, generato
         "bs_position": layout.bs_position,
         "ris_centres": layout.ris_centres,
         "user_centre": layout.user_centre,
+        "user_positions_m": users[:, :, 0, :],  # [B, K, 3]: each realisation's users (at every frequency)
         "subcarriers": Fn,
         "frequencies_hz": [float(f) for f in freqs],
         "carrier_hz": f_c,
@@ -262,7 +262,7 @@ def sample_wideband(cfg, batch_size: int, *, generator=None, device=None) -> tup
     centre = Channels([h[centre_rows] for h in both.H], both.g[centre_rows], both.w[centre_rows], both.noise_power,
                       dict(meta, subcarriers=1, frequencies_hz=meta["frequencies_hz"][S:],
                            kappa_per_m=meta["kappa_per_m"][S:]))
-    band.ris_hardware = centre.ris_hardware = hardware_from_scenario(cfg)  # the RIS elements of both (issue 12)
+    band.ris_hardware = centre.ris_hardware = hardware_from_scenario(cfg)  # the RIS elements of both
     return band, centre
 
 
