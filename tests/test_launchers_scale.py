@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import csv
 import json
+import logging
 import os
 import shutil
 import signal
@@ -125,6 +126,9 @@ def test_the_slurm_config_renders_a_valid_job_array(tmp_path, monkeypatch):
     assert params.pop("_target_").endswith("SlurmLauncher")
     launcher = SlurmLauncher(**params)
     launcher.setup(hydra_context=None, task_function=print, config=cfg)
+    # the launcher logs through the root logger: an earlier in-process run in this worker may have left a file
+    # handler on it whose directory pytest has removed since
+    monkeypatch.setattr(logging.getLogger(), "handlers", [])
 
     class Rendered(Exception):
         pass

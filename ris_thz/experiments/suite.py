@@ -3,6 +3,7 @@ re-plotting PNGs + REPORT.md from their CSVs (also the merge step of a multirun)
 
 from __future__ import annotations
 
+import contextlib
 import json
 import shutil
 import sys
@@ -65,22 +66,24 @@ def run_figures(names: list[str], scale: str, out_root: Path, overrides: list[st
                 jobs: int = 1) -> Path:
     """Compute, plot and report the given figures into ``out_root``; returns the REPORT.md path.
 
-    ``jobs`` > 1: the figures run in that many worker processes (one torch thread each), largest first; each
-    figure is computed exactly as in this process, into its own directory."""
+    ``jobs`` > 1: the figures run in that many worker processes, largest first; each figure is computed whole in
+    one worker, into its own directory. Every figure runs with one torch thread (:func:`_one_thread`), so the
+    numbers are the same for every ``jobs``."""
     if scale not in SCALES:
         raise ValueError(f"scale: expected one of {list(SCALES)}, got {scale!r}")
     out_root.mkdir(parents=True, exist_ok=True)
     t0 = time.perf_counter()
     jobs = min(jobs, len(names))
-    results = (_run_parallel(names, scale, out_root, overrides, jobs, progress) if jobs > 1
-               else (_run_one(name, scale, out_root, overrides, progress) for name in names))
     failed: dict[str, str] = {}
-    for name, seconds, fig_dir, error in results:
-        if error is not None:  # one broken figure must not cost the others; reported at the end
-            failed[name] = error
-            print(f"{name}: FAILED after {seconds:.0f} s: {error}", file=sys.stderr)
-        else:
-            print(f"{name}: {seconds:.0f} s -> {fig_dir}")
+    with _one_thread():  # here and in every worker: the learned curves depend on the reduction order
+        results = (_run_parallel(names, scale, out_root, overrides, jobs, progress) if jobs > 1
+                   else (_run_one(name, scale, out_root, overrides, progress) for name in names))
+        for name, seconds, fig_dir, error in results:
+            if error is not None:  # one broken figure must not cost the others; reported at the end
+                failed[name] = error
+                print(f"{name}: FAILED after {seconds:.0f} s: {error}", file=sys.stderr)
+            else:
+                print(f"{name}: {seconds:.0f} s -> {fig_dir}")
     report = replot(out_root, scale)
     print(f"all figures: {time.perf_counter() - t0:.0f} s")
     if failed:
@@ -101,12 +104,27 @@ def _run_one(name: str, scale: str, out_root: Path, overrides: list[str], progre
     return name, time.perf_counter() - t, fig_dir, None
 
 
-def _one_thread() -> None:
-    """Worker set-up: one intra-op thread (``jobs`` workers with torch's default thread count each would
-    oversubscribe the cores; MKL's small solves then spend their time synchronising, docs/speed.md)."""
+@contextlib.contextmanager
+def _one_thread():
+    """One torch intra-op thread while the figures are computed, in this process and in every worker, so that a
+    figure's numbers do not depend on ``jobs`` or on the machine's core count: a training run's float reductions,
+    and with them a learned curve, change with the thread count (classical curves do not). ``jobs`` workers with
+    torch's default thread count each would also oversubscribe the cores (MKL's small solves then spend their
+    time synchronising, docs/speed.md)."""
     import torch
 
+    threads = torch.get_num_threads()
     torch.set_num_threads(1)
+    try:
+        yield
+    finally:
+        torch.set_num_threads(threads)
+
+
+def _worker_start() -> None:
+    import torch
+
+    torch.set_num_threads(1)  # as _one_thread
 
 
 def largest_first(names: list[str], scale: str, overrides: list[str]) -> list[str]:
@@ -134,7 +152,7 @@ def _run_parallel(names: list[str], scale: str, out_root: Path, overrides: list[
     from tqdm.auto import tqdm
 
     order = largest_first(names, scale, overrides)  # composes every figure here: bad overrides fail before any work
-    with ProcessPoolExecutor(jobs, mp_context=multiprocessing.get_context("spawn"), initializer=_one_thread) as pool:
+    with ProcessPoolExecutor(jobs, mp_context=multiprocessing.get_context("spawn"), initializer=_worker_start) as pool:
         futures = [pool.submit(_run_one, name, scale, out_root, overrides, False) for name in order]
         with tqdm(total=len(futures), desc=f"figures ({jobs} jobs)", disable=not progress, dynamic_ncols=True) as bar:
             for future in as_completed(futures):
