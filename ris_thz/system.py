@@ -231,7 +231,7 @@ def random_phases(batch_size: int, ris_elements: Sequence[int], *, generator: to
             for n in ris_elements]
 
 
-# ---- RIS element hardware: b-bit phases and the phase-dependent amplitude (issue 12) ------------------------
+# ---- RIS element hardware: b-bit phases and the phase-dependent amplitude ------------------------
 # The parameters are ris_thz.channel.ris_hardware.RISHardware, carried by Channels.ris_hardware. Every place that
 # turns a phase vector into what the RIS realises calls feasible_phases (the solvers' outputs, the env's action
 # projection, random search, the policies' phase heads); project_unit_modulus stays the continuous ideal
@@ -308,7 +308,7 @@ def element_candidates(hardware, dtype: torch.dtype = torch.complex64, device=No
     return feasible_phases(phase_levels(hardware.phase_bits or grid_bits, dtype, device), hardware)
 
 
-# ---- wideband OFDM (issue 13): subcarriers folded into the batch, row b * S + s --------------------------------
+# ---- wideband OFDM: subcarriers folded into the batch, row b * S + s --------------------------------
 def tie_phases(theta: Tensor, subcarriers: int) -> Tensor:
     """A frequency-flat RIS: the phases theta [B, N] of each realisation on all its S subcarrier rows,
     [B * S, N] (row b * S + s), as the wideband Channels of :mod:`ris_thz.channel.wideband` lay them out."""

@@ -17,7 +17,7 @@ hop: 1
 figure:
   name: fig_hardware
   kind: distance
-  paper_ref: "issue 12 (not in the paper)"
+  paper_ref: "beyond the paper: RIS hardware and CSI error"
   title: "Sum rate vs RIS phase bits and vs CSI NMSE (paper_aperture, I=1, M=8, N_i=64, K=4, d=10 m)"
   distances: [10]
   num_channels: 8

@@ -16,7 +16,7 @@ users: 4
 figure:
   name: fig_wideband
   kind: wideband
-  paper_ref: "beyond the paper (issue 13): the 12 GHz narrowband assumption"
+  paper_ref: "beyond the paper: the 12 GHz narrowband assumption"
   title: "Wideband THz: flat RIS at f_c vs wideband AO vs TTD RIS vs per-subcarrier phases vs learned GNN (I=1, K=4, M=8)"
   num_channels: 3
   threshold_gbps: 1.0

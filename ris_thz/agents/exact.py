@@ -7,7 +7,7 @@ therefore be trained by plain gradient ascent on E_channel[C(pi(channel); channe
 
 * :func:`feasible_sum_rate` -- C of the env's feasible action for the env's current channels, computed by the
   env itself (:meth:`ris_thz.envs.RISEnv.project`, plain torch): gradients flow through the unit-modulus /
-  power projections and, in ``phases`` mode, through the precoder; with b-bit RIS phases (issue 12) the value
+  power projections and, in ``phases`` mode, through the precoder; with b-bit RIS phases the value
   is the realised (quantised) action's and the gradient passes the quantiser by the straight-through
   estimator x + (q(x) - x).detach() (:func:`ris_thz.system.feasible_phases`);
 * :func:`differentiable_precoder` -- the env's precoders that are differentiable end to end (``rzf``,

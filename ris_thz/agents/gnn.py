@@ -26,7 +26,7 @@ features (concatenated over users; fixed K).
 The modules read the raw channel keys ``("channels", "H_i" | "g" | "w" | "noise_power")`` of an env built
 with ``env.keep_state=true`` and write ``"action"`` [B, D_a] in the env's layout (``env.layout``).
 
-Wideband (issue 13, ``scenario.subcarriers`` S > 1): the network sees the subcarriers of
+Wideband (``scenario.subcarriers`` S > 1): the network sees the subcarriers of
 ``env.wideband_observation`` and is trained on the band rate (the env's reward). ``center``: the features,
 heads and alignment steps above on the channels of subcarrier S // 2, unchanged. ``edges`` / ``all`` (S_obs
 observed subcarriers, a subcarrier axis in the channel keys): a user's input is its features stacked over the
@@ -299,7 +299,7 @@ class GNNPolicy(nn.Module):
         a = torch.softmax(score, -1)
         a_rows = a if S_obs == 1 else a.repeat_interleave(S_obs, 0)
         tied = self._rows
-        # b-bit / practical RIS (issue 12): each step aligns to the phases the RIS realises, gradients pass the
+        # b-bit / practical RIS: each step aligns to the phases the RIS realises, gradients pass the
         # quantiser straight through (ideal hardware: the unit-modulus projection, unchanged)
         theta = [feasible_phases(t.to(w.dtype), self.hardware, True) for t in thetas]
         keep = nn.functional.softplus(self.keep)
@@ -384,13 +384,13 @@ def make_gnn_actor(env, cfg=None) -> TensorDictModule:
     cfg = _as_config(cfg)
     if base.I == 0:
         raise ValueError("make_gnn_actor: needs at least one RIS (scenario.num_hops >= 1)")
-    # wideband (issue 13): the observed subcarriers on the channel keys' axis 1, and the centre's position there
+    # wideband: the observed subcarriers on the channel keys' axis 1, and the centre's position there
     observed = len(base.obs_subcarriers) if getattr(base, "obs_axis", False) else 1
     centre = base.obs_subcarriers.index(base.S // 2) if observed > 1 else 0
     kw = dict(power=base.power, full=base.full, layout=base.cfg.layout, cfg=cfg, observed=observed, centre=centre)
     if cfg.arch == "gnn":
         net = GNNPolicy(base.M, list(base.Ns), **kw)
-        net.hardware = getattr(base, "ris_hardware", None)  # the RIS elements (issue 12), not a parameter
+        net.hardware = getattr(base, "ris_hardware", None)  # the RIS elements, not a parameter
     else:
         net = FlatMLPPolicy(base.M, base.K, list(base.Ns), **kw)
     in_keys = [("channels", f"H_{i + 1}") for i in range(base.I)] + [("channels", "g"), ("channels", "w"),

@@ -154,7 +154,7 @@ class FeasibleProjection(nn.Module):
     P_t) is scale invariant, so it maps a projected action to the very same feasible (F, Phi) as the raw one,
     and the projection is idempotent. No parameters or buffers.
 
-    With b-bit phases or the practical amplitude (issue 12) this stays the continuous unit-modulus projection: the
+    With b-bit phases or the practical amplitude this stays the continuous unit-modulus projection: the
     actor emits commanded phases, the env realises them (:func:`ris_thz.system.feasible_phases` only reads
     arg(theta), so it realises the projected action exactly as the raw one), and the critic learns Q of the
     commanded action against the reward of its realisation.

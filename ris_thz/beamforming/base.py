@@ -443,7 +443,7 @@ def solve(
     start = time.perf_counter()
     design = channels if design_channels is None else _check_design(design_channels, channels)
     problem, sqrt_p = normalise(design, power, noise_power, generator)
-    problem.hardware = channels.ris_hardware  # the BS knows its RIS hardware, whatever its CSI (issue 12)
+    problem.hardware = channels.ris_hardware  # the BS knows its RIS hardware, whatever its CSI
     out = fn(problem, **options)
     F = normalize_power(out["F"], sqrt_p.square())  # full power: the optimum always uses all of P_t
     # What the RIS realises (ideal hardware: project_unit_modulus); the reported rate is scored with it.

@@ -210,6 +210,6 @@ def _align(problem: Problem, rounds: int = 10, precoder: str = "wmmse", shortlis
 # AO and the Riemannian reference take their options straight from their own signatures.
 register_solver("ao")(alternating_optimisation)
 register_solver("rcg")(riemannian_ascent)
-# rcg, then 20 discrete AO sweeps from its quantised phases (issue 12; = rcg for continuous ideal phases + AO polish)
+# rcg, then 20 discrete AO sweeps from its quantised phases (= rcg for continuous ideal phases + AO polish)
 register_solver("rcg_discrete")(functools.partial(riemannian_ascent, discrete_sweeps=20))
 

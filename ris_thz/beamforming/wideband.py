@@ -1,4 +1,4 @@
-"""Wideband (OFDM) beamforming with a frequency-flat RIS (issue 13).
+"""Wideband (OFDM) beamforming with a frequency-flat RIS.
 
 The channels are a wideband :class:`~ris_thz.channel.Channels` (:mod:`ris_thz.channel.wideband`): B realisations
 x S subcarriers folded into the batch, row b * S + s. The RIS phases are shared by a realisation's S rows
@@ -19,7 +19,7 @@ Designs (:func:`solve_wideband`):
   (:func:`unwrap_to_delays`) and scaled to every subcarrier (:func:`ris_thz.system.true_time_delay_phases`):
   the squint-free bound of the centre design.
 
-RIS hardware (issue 12, ``Channels.ris_hardware``: b-bit phases, practical amplitude): every design's profile is
+RIS hardware (``Channels.ris_hardware``: b-bit phases, practical amplitude): every design's profile is
 scored as the RIS realises it, :func:`ris_thz.system.feasible_phases` of each subcarrier row's phases
 (:func:`band_phases`; a tied profile is quantised once, a TTD profile per subcarrier). The centre AO designs for
 that hardware itself (``solve("ao")`` on ``centre``, which carries it); the wideband AO's phase block is the

@@ -46,7 +46,7 @@ __all__ = [
     "water_vapour_density_g_m3",
 ]
 
-# imperfect CSI (issue 12): what the BS knows of the channels
+# imperfect CSI: what the BS knows of the channels
 from .csi import CSI_MODELS, CSIConfig, estimate_channels, estimate_for  # noqa: E402
 
 __all__ += ["CSI_MODELS", "CSIConfig", "estimate_channels", "estimate_for"]

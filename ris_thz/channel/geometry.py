@@ -107,7 +107,7 @@ def scenario_layout(cfg) -> Layout:
     * ``random_disk``: RIS centres uniform in a disk of diameter ``disk_diameter_m`` around the BS-user midpoint,
       drawn from a generator seeded with ``layout_seed`` (fixed infrastructure: the same for every call), and
       ordered along the BS -> user axis to form the hop chain.
-    * ``ends`` (issue 11; where a second hop can beat one): RIS 1 at x = -o (``ends_offset_m`` behind the BS),
+    * ``ends`` (where a second hop can beat one): RIS 1 at x = -o (``ends_offset_m`` behind the BS),
       RIS I at x = d + o (the same distance behind the user-cluster centre), both on the BS-user axis and
       broadside to it, facing the link (normals +x and -x, not set by ``ris_facing``). I = 1: only the RIS near
       the BS. I > 2: the middle RISs evenly spaced in x between RIS 1 and RIS I, alternately offset by

@@ -1,5 +1,5 @@
 """The RIS element hardware the channels are served by: b-bit phase control and the phase-dependent reflection
-amplitude (issue 12). Only the parameters live here (the channel layer carries them on
+amplitude. Only the parameters live here (the channel layer carries them on
 :class:`~ris_thz.channel.container.Channels`); the reflection coefficient the RIS realises is
 :func:`ris_thz.system.feasible_phases`.
 

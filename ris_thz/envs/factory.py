@@ -86,9 +86,9 @@ def make_base_env(scenario=None, env_cfg: EnvConfig | None = None, *, batch_size
                                 scenario_power(scenario) if power is None else power)
         from ..channel.ris_hardware import hardware_from_scenario
 
-        source.ris_hardware = hardware_from_scenario(scenario)  # b-bit phases / practical amplitude (issue 12)
-        source.subcarriers = int(scenario.subcarriers)  # wideband OFDM (issue 13): each draw holds n S rows
-        source.ris_ttd = bool(scenario.ris_ttd)  # true-time-delay elements (issue 13)
+        source.ris_hardware = hardware_from_scenario(scenario)  # b-bit phases / practical amplitude
+        source.subcarriers = int(scenario.subcarriers)  # wideband OFDM: each draw holds n S rows
+        source.ris_ttd = bool(scenario.ris_ttd)  # true-time-delay elements
         cdtype, bw = getattr(torch, scenario.dtype), scenario.bandwidth_hz
     return RISEnv(source, env_cfg, batch_size=batch_size, bandwidth_hz=bw, seed=seed, device=device,
                   channel_dtype=cdtype, csi=csi)

@@ -6,7 +6,7 @@ One environment instance simulates ``B`` independent systems at once (``batch_si
    layout of :mod:`ris_thz.envs.layout` (D_a = 2MK + 2 sum_i N_i, or 2 sum_i N_i in ``phases`` mode);
 2. it is mapped to the closest feasible action: tr(F F^H) = P_t (:func:`ris_thz.system.normalize_power`)
    and |theta_n| = 1 (:func:`ris_thz.system.project_unit_modulus`), constraint of eq. (BD_1); with RIS
-   hardware (issue 12, ``Channels.ris_hardware``: b-bit phases, practical amplitude) theta_i is what the RIS
+   hardware (``Channels.ris_hardware``: b-bit phases, practical amplitude) theta_i is what the RIS
    realises, :func:`ris_thz.system.feasible_phases`: the reward is that of the realised action and
    ``prev_action`` holds the realised theta. A DDPG critic is trained on the action the actor emitted
    (continuous, commanded phases) against the reward of its realisation; the critic-free trainer differentiates
@@ -41,7 +41,7 @@ key                            shape                   meaning
 "done"/"terminated"/"truncated" [B, 1]                 truncated at t = T, never terminated
 =============================  ======================  ==============================================
 
-Wideband OFDM (issue 13, ``scenario.subcarriers`` S > 1, geometric scenarios, ``env.action_mode=phases``): the
+Wideband OFDM (``scenario.subcarriers`` S > 1, geometric scenarios, ``env.action_mode=phases``): the
 served channels are the folded wideband :class:`~ris_thz.channel.Channels` of :mod:`ris_thz.channel.wideband`
 (B S rows, row b S + s); the action is one set of RIS phases per env b, realised by the RIS hardware
 (:func:`ris_thz.system.feasible_phases`) and tied over its S rows (:func:`ris_thz.system.tie_phases`: a
@@ -93,8 +93,8 @@ class ScenarioSource:
         self.sample, self.power = sample, float(power)
         self.antennas, self.users, self.ris_elements = antennas, users, list(ris_elements)
         self.can_sample = True
-        self.ris_hardware = IDEAL  # the factory sets the scenario's (issue 12)
-        self.subcarriers = 1  # S of a wideband scenario (issue 13): each draw holds n S rows; the factory sets it
+        self.ris_hardware = IDEAL  # the factory sets the scenario's
+        self.subcarriers = 1  # S of a wideband scenario: each draw holds n S rows; the factory sets it
 
     def draw(self, env_ids: Tensor, generator: torch.Generator) -> Channels:
         return self.sample(int(env_ids.numel()), generator)
@@ -110,8 +110,8 @@ class PoolSource:
         self.estimates, self.last_index = estimates, None  # imperfect CSI: the BS's estimate of pool[b]
         self.antennas, self.users = channels.num_antennas, channels.num_users
         self.ris_elements = channels.ris_elements
-        self.ris_hardware = channels.ris_hardware  # issue 12
-        self.subcarriers = subcarriers_of(channels)  # issue 13: rows p S + s
+        self.ris_hardware = channels.ris_hardware
+        self.subcarriers = subcarriers_of(channels)  # rows p S + s
         self.batch_size = batch_size
         self.can_sample = False
         self.cursor = torch.arange(batch_size, device=channels.device)
@@ -188,7 +188,7 @@ def validate_env_config(cfg: EnvConfig, *, antennas: int, users: int, num_hops: 
     if cfg.channel_process == "gauss_markov" and not can_sample:
         raise ValueError("env.channel_process=gauss_markov needs a channel sampler (a scenario); a fixed "
                          "channel pool (online mode) only supports env.channel_process=static")
-    if int(subcarriers) > 1:  # wideband OFDM (issue 13): the phases-mode env only
+    if int(subcarriers) > 1:  # wideband OFDM: the phases-mode env only
         for key, value, allowed in (("action_mode", cfg.action_mode, "phases"), ("init", cfg.init, "random"),
                                     ("observation", cfg.observation, "full")):
             if value != allowed:
@@ -240,8 +240,8 @@ class RISEnv(EnvBase):
         self.T = int(cfg.episode_steps)
         self.full = cfg.action_mode == "full"
         self.action_dim = (2 * M * K if self.full else 0) + 2 * sum(Ns)
-        self.ris_hardware = getattr(source, "ris_hardware", IDEAL)  # what the RIS realises (issue 12)
-        self.S = S  # subcarriers (issue 13): the served channels hold B S rows, row b S + s
+        self.ris_hardware = getattr(source, "ris_hardware", IDEAL)  # what the RIS realises
+        self.S = S  # subcarriers: the served channels hold B S rows, row b S + s
         self.ris_ttd = bool(getattr(source, "ris_ttd", False))  # true-time-delay elements (scenario.ris_ttd)
         if self.ris_ttd and (S == 1 or not self.ris_hardware.is_ideal):
             raise ValueError("scenario.ris_ttd: true-time-delay elements need subcarriers > 1 and ideal RIS hardware "
@@ -417,7 +417,7 @@ class RISEnv(EnvBase):
         else:  # wideband (env.init=random): one random profile per env, a random precoder per subcarrier row
             theta0 = random_phases(ids.numel(), self.Ns, generator=self._rng, device=self.device, dtype=self.cdtype)
             F0 = random_precoder(new.batch_size, self.M, self.K, self.power, self._rng, self.device, self.cdtype)
-        if not self.ris_hardware.is_ideal:  # the initial phases as the RIS realises them (issue 12)
+        if not self.ris_hardware.is_ideal:  # the initial phases as the RIS realises them
             theta0 = [feasible_phases(t, self.ris_hardware) for t in theta0]
         base0 = self.baseline_rate(new, est) if self.cfg.reward_baseline != "none" else None
         rows = ids if self.S == 1 else subcarrier_rows(ids, self.S)  # the channels' / precoders' rows

@@ -1,4 +1,4 @@
-"""Wideband (OFDM) evaluation (issue 13): the schemes that have a meaning with a frequency-flat RIS, scored by
+"""Wideband (OFDM) evaluation: the schemes that have a meaning with a frequency-flat RIS, scored by
 the band rate R = (1 / S) sum_s C_s (bit/s/Hz, :func:`ris_thz.beamforming.wideband.band_rate`), on one seeded
 wideband held-out set.
 

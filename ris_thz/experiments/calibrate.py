@@ -10,7 +10,7 @@ i.e. the same path-loss and element-gain functions as every figure.
 
 ``python -m ris_thz.experiments.calibrate`` prints
 
-* the link-budget table of issue 11 (no RIS / 1 hop / 2 hops and N_i 64 -> 128, per scenario reading);
+* the link-budget table (no RIS / 1 hop / 2 hops and N_i 64 -> 128, per scenario reading);
 * the fit of ``extra_loss_db`` for ``scenario=paper_calibrated``: the receiver-side loss L (dB) that puts the
   paper's 1 Gbps crossings inside its 1-20 m axis. The paper gives no crossing distances, only the ratios
   (two hops ~ +50 % over no RIS, ~ +14 % over one hop) and the axis; the targets are therefore
@@ -113,7 +113,7 @@ def ranges(cfg, threshold_db: float | None = None) -> dict[str, float]:
 
 
 def link_budget_rows(extra_loss_db: float | None = None) -> list[dict]:
-    """The rows of issue 11's table with the project's functions: literal ``paper``, ``paper_aperture``,
+    """The rows of the link-budget table with the project's functions: literal ``paper``, ``paper_aperture``,
     ``paper_ends`` (RISs ``ends_offset_m`` from BS and users, aperture, direct unblocked) and ``paper_ends`` +
     ``extra_loss_db`` (default: ``paper_calibrated``'s value)."""
     cal = preset("paper_calibrated")

@@ -224,7 +224,7 @@ def plot_cdf(meta: dict, rows: list[dict], path: Path) -> Path:
     return save_figure(fig, path)
 
 
-# ---- sweep panels (``x_key``, issue 12: sum rate vs phase bits / CSI NMSE at one distance) -------------------
+# ---- sweep panels (``x_key``: sum rate vs phase bits / CSI NMSE at one distance) -------------------
 def sweep_x(value: str) -> float:
     """The x position of a label value: a number, ``inf`` (continuous phases) -> +inf."""
     return float("inf") if value.strip().lower() in ("inf", "infinity") else float(value)
@@ -284,7 +284,7 @@ def plot_sweep(meta: dict, rows: list[dict], path: Path) -> Path:
 
 
 def plot_wideband(meta: dict, rows: list[dict], path: Path) -> Path:
-    """``kind: wideband`` (issue 13): :func:`ris_thz.experiments.wideband.plot_wideband_figure`."""
+    """``kind: wideband``: :func:`ris_thz.experiments.wideband.plot_wideband_figure`."""
     from .wideband import plot_wideband_figure
 
     return plot_wideband_figure(meta, rows, path)

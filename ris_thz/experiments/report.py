@@ -379,7 +379,7 @@ def assess_lr(meta: dict, rows: list[dict]) -> list[dict]:
     return out
 
 
-# ---- issue 11: no-RIS baselines, geometries and regimes ------------------------------------------------------
+# ---- no-RIS baselines, geometries and regimes ------------------------------------------------------
 GEOMETRIES = ("paper", "paper_aperture", "paper_ends", "paper_calibrated")
 # Which regime a scenario puts the distance figures in (the Rician claim flips between them): with the direct
 # link unblocked and the paper's budget every curve is far above 1 Gbps (direct-link dominated); with the direct
@@ -454,7 +454,7 @@ def sinc2_db(bits: int) -> float:
 
 
 def assess_hardware(meta: dict, rows: list[dict]) -> list[dict]:
-    """fig_hardware (issue 12): per family the dB lost at b bits, 10 log10(C_b / C_inf) (the SNR ratio at low SNR,
+    """fig_hardware: per family the dB lost at b bits, 10 log10(C_b / C_inf) (the SNR ratio at low SNR,
     where C ~ SNR / ln 2), next to 10 log10 sinc^2(pi / 2^b); ">= 3 bits costs < 0.25 dB" (Dong et al. 2022) on
     AO; and the CSI panel's ordering (a larger NMSE never helps) with the dB lost vs its smallest NMSE."""
     from .plotting import sweep_summary
@@ -500,7 +500,7 @@ def assess_hardware(meta: dict, rows: list[dict]) -> list[dict]:
 
 
 def assess_wideband(meta: dict, rows: list[dict]) -> list[dict]:
-    """fig_wideband (issue 13): :func:`ris_thz.experiments.wideband.assess_wideband`."""
+    """fig_wideband: :func:`ris_thz.experiments.wideband.assess_wideband`."""
     from .wideband import assess_wideband as assess
 
     return assess(meta, rows)
@@ -582,7 +582,7 @@ def headline_paragraph(cells: dict) -> str:
 @functools.lru_cache(maxsize=1)  # the fit check bisects three link budgets (~10-30 s); one per process
 def calibration_lines() -> tuple[str, ...]:
     """REPORT section: the fitted ``extra_loss_db`` of ``paper_calibrated`` with its crossings and residuals,
-    and issue 11's single-user LoS link-budget table, both recomputed with the project's functions (~30 s)."""
+    and the single-user LoS link-budget table, both recomputed with the project's functions (~30 s)."""
     from . import calibrate
 
     check = calibrate.calibration_check()
@@ -653,7 +653,7 @@ def figure_section(fig_dir: Path) -> tuple[str, list[dict]]:
                       f"95 % bootstrap CI over channels, {spec.get('bootstrap', 1000)} resamples)", "",
                   "| panel | curve | range |", "|---|---|---|"]
         lines += [f"| {c['panel']} | {c['curve']} | {c['text']} |" for c in coverage_rows(meta, rows)]
-    if spec["kind"] == "wideband":  # issue 13: throughput / range table per bandwidth and N_i
+    if spec["kind"] == "wideband":  # throughput / range table per bandwidth and N_i
         lines += wideband_table_lines(meta, rows)
     claims = ASSESSORS.get(name, lambda m, r: [])(meta, rows)
     lines += ["", "**Paper's claims vs ours**", "", "| claim (paper) | ours (measured) | verdict |", "|---|---|---|"]

@@ -5,7 +5,7 @@ runs the policy once, and steps Adam on -mean C (eq. sys_6) -- the deterministic
 known, differentiable reward (PODS), which is how learned RIS beamformers that generalise are trained
 (Jiang et al. 2021). No replay buffer, no exploration, no critic to fit.
 
-Wideband (issue 13, ``scenario.subcarriers`` S > 1): the env's feasible action ties the RIS phases over each
+Wideband (``scenario.subcarriers`` S > 1): the env's feasible action ties the RIS phases over each
 channel's S subcarrier rows and precodes every row (:class:`ris_thz.envs.RISEnv`), so the loss
 
     L = -(1 / B) sum_b R_b,   R_b = (1 / S) sum_s C_{b,s}(tie(theta_b), F_{b,s})   (bit/s/Hz)
