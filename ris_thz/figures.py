@@ -24,7 +24,6 @@ plots :mod:`~ris_thz.experiments.plotting` (from CSVs only), the report :mod:`~r
 
 from __future__ import annotations
 
-import os
 from pathlib import Path
 
 import hydra
@@ -34,6 +33,7 @@ from .config import CONF_DIR, known_keys
 from .experiments import config as _schema  # noqa: F401  (registers figures_schema)
 from .experiments.suite import replot, run_figures, select
 from .rundir import FIGURES_MARKERS, claim_run_dir, clean_errors, hydra_cli, hydra_run_dir, prepare_run_dir
+from .runtime import usable_cores
 
 # figures-app options that are not passed on to each figure
 APP_KEYS = ("only", "replot", "out_dir", "estimate", "overwrite", "jobs")
@@ -54,8 +54,7 @@ def figure_jobs(jobs, figures: int) -> int:
     """``jobs``: an integer >= 0 (0 = one per CPU core this process may use), at most one per figure."""
     if isinstance(jobs, bool) or not isinstance(jobs, int) or jobs < 0:
         raise ValueError(f"jobs: expected an integer >= 0 (0 = one per CPU core), got {jobs!r}")
-    cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
-    return max(1, min(jobs or cores, figures))
+    return max(1, min(jobs or usable_cores(), figures))
 
 
 @hydra.main(version_base=None, config_path=CONF_DIR, config_name="figures")

@@ -42,6 +42,14 @@ TRIM_THRESHOLD_BYTES = 128 << 20
 _applied: int | None = None
 
 
+def usable_cores() -> int:
+    """The CPU cores this process may run on (its affinity mask where the OS has one)."""
+    try:
+        return max(1, len(os.sched_getaffinity(0)))
+    except (AttributeError, OSError):
+        return max(1, os.cpu_count() or 1)
+
+
 def reuse_large_allocations(threshold_bytes: int = MMAP_THRESHOLD_BYTES) -> bool:
     """Keep allocations up to ``threshold_bytes`` in glibc's heap (``mallopt`` of the mmap threshold, the trim
     threshold at twice it).

@@ -15,7 +15,6 @@ sum rate, hop histogram, solve time per channel) and ``coverage.png`` (:func:`pl
 from __future__ import annotations
 
 import argparse
-import csv
 import dataclasses
 from pathlib import Path
 
@@ -25,8 +24,8 @@ from ..beamforming import solve
 from ..beamforming.base import composite_channel
 from ..channel import ScenarioConfig, make_generator, sample_channels
 from ..channel.plot import load_preset, save_figure
-from ..rundir import atomic_path
 from ..system import user_rates
+from . import runner
 
 SCHEMES = ("wmmse_no_ris", "fixed_chain", "route_single", "route")
 FIELDS = ["num_ris", "scheme", "channel", "user", "throughput_gbps", "hops", "solve_time_ms"]
@@ -80,11 +79,8 @@ def summary(rows: list[dict], threshold_gbps: float = 1.0) -> list[dict]:
 
 
 def write_csv(path: Path, rows: list[dict]) -> None:
-    with atomic_path(path) as tmp:
-        with open(tmp, "w", newline="") as f:
-            writer = csv.DictWriter(f, fieldnames=FIELDS)
-            writer.writeheader()
-            writer.writerows(rows)
+    """``coverage.csv``: :func:`ris_thz.experiments.runner.write_csv` with this tool's columns."""
+    runner.write_csv(path, FIELDS, rows)
 
 
 def plot_routing(table: list[dict], kept: dict, path: Path, threshold_gbps: float = 1.0) -> Path:

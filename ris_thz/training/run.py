@@ -36,6 +36,7 @@ from ..logger import MetricsLogger
 from ..preflight import check_train_memory
 from ..rundir import (STOP, RunInterrupted, multirun_job, prepare_run_dir, safe_print, signal_name,
                       write_json_atomic)
+from ..runtime import usable_cores
 from .ddpg import METRIC_FIELDS
 from .policy import evaluate_learner, policy_steps
 from .registry import get_agent
@@ -88,15 +89,6 @@ def set_threads(cfg: DictConfig) -> None:
         log.warning("budget.num_threads: %d > the %d core(s) this process may use; using %d", threads, cores, cores)
         threads = cores
     torch.set_num_threads(threads)
-
-
-def usable_cores() -> int:
-    import os
-
-    try:
-        return max(1, len(os.sched_getaffinity(0)))
-    except (AttributeError, OSError):
-        return max(1, os.cpu_count() or 1)
 
 
 def checkpoint(path: Path, ctx: TrainContext) -> None:
