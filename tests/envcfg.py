@@ -18,7 +18,7 @@ class TopConfig:
     seed: int = 0
     device: str = "cpu"
     num_envs: int = 4
-    distance_range: Optional[list[float]] = None  # training over the cell (issue 22)
+    distance_range: Optional[list[float]] = None  # training over the cell
 
 
 def env_cfg(*, hops: int, users: int, antennas: int, n: int, num_envs: int, seed: int = 0, kind: str = "iid",

@@ -71,3 +71,15 @@ def figures_compose(overrides: list[str]) -> DictConfig:
     from ris_thz.experiments import config as _schema  # noqa: F401  (registers figures_schema, as runner does)
 
     return compose_cached("figures", overrides)
+
+
+# a tiny iid DDPG run (seconds): the training tests' base
+TINY_TRAIN = [
+    "agent=ddpg", "scenario=iid", "hop=1", "users=2", "antennas=2", "ris_elements=2", "budget=smoke", "num_envs=8",
+    "network=small", "network.actor_hidden=[32,32]", "network.critic_hidden=[32,32]", "eval_schemes=[zf_wf]",
+    "env.norm_samples=64", "agent.batch_size=32", "logger.log_interval=5",
+]
+
+
+def tiny_train_cfg(*overrides: str) -> DictConfig:
+    return compose_cached("train", [*TINY_TRAIN, *overrides])

@@ -120,3 +120,22 @@ def test_the_checker_sees_a_violation():
     sub = ROOT / "training" / "run.py"
     assert imports(sub, "from ..evaluation.summary import policy_summary\nfrom . import ddpg\n") == {
         "ris_thz.evaluation.summary", "ris_thz.training.ddpg"}
+
+
+TESTS = Path(__file__).resolve().parent
+# folders of the test tree besides the package's own layers: the apps (train / evaluate / figures and their run
+# dirs, sweeps, CLI errors) and the benchmarks' bookkeeping; project-wide checks sit at the top
+TEST_ONLY_FOLDERS = {"apps", "benchmarks"}
+
+
+def test_the_test_tree_mirrors_the_package():
+    """Each test file sits in the folder of the layer it tests (tests/channel/ for ris_thz/channel/, ...), and no
+    test file is named after an issue: the tree reads like the package, not like its history."""
+    layers = {name for name in LEVELS if (ROOT / name).is_dir() or (ROOT / f"{name}.py").is_file()}
+    for path in TESTS.rglob("test_*.py"):
+        folder = path.parent.relative_to(TESTS).parts
+        assert len(folder) <= 1, path
+        if folder:
+            assert folder[0] in layers | TEST_ONLY_FOLDERS, f"{path}: tests/{folder[0]}/ mirrors no layer of ris_thz"
+        assert "issue" not in path.stem and "hardening" not in path.stem, path
+    assert {p.name for p in TESTS.glob("test_*.py")} <= {"test_architecture.py", "test_docs.py", "test_packaging.py"}

@@ -31,15 +31,15 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 COPY = ("ris_thz", "tests", "conf")
 
-CHANNEL = ["tests/test_channel_physics.py", "tests/test_channel_sampling.py", "tests/test_channel_geometry.py",
-           "tests/test_placement_ends.py"]
-WIDEBAND = ["tests/test_wideband.py", "tests/test_wideband_env.py"]
-SYSTEM = ["tests/test_system.py"]
-SOLVERS = ["tests/test_beamforming_solvers.py", "tests/test_beamforming_ao_speed.py", "tests/test_alignment.py"]
-HARDWARE = ["tests/test_ris_hardware.py"]
-CSI = ["tests/test_csi.py"]
-HUANG = ["tests/test_huang2020.py"]
-LEARNER = ["tests/test_learner_cell.py"]
+CHANNEL = ["tests/channel/test_physics.py", "tests/channel/test_sampling.py", "tests/channel/test_geometry.py",
+           "tests/channel/test_placement.py"]
+WIDEBAND = ["tests/channel/test_wideband.py", "tests/envs/test_wideband_env.py"]
+SYSTEM = ["tests/system/test_system.py"]
+SOLVERS = ["tests/beamforming/test_solvers.py", "tests/beamforming/test_ao_speed.py", "tests/beamforming/test_alignment.py"]
+HARDWARE = ["tests/channel/test_ris_hardware.py"]
+CSI = ["tests/channel/test_csi.py"]
+HUANG = ["tests/channel/test_iid_scenario.py"]
+LEARNER = ["tests/agents/test_gnn_cell.py"]
 
 # Not physics: figures, plots, config composition and the training smoke runs (the slow part of those files).
 DESELECT = ("not fig_wideband_one_part and not verdict_ranges_and_plot and not smoke_training_run "

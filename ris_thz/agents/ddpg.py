@@ -262,7 +262,7 @@ class FastDDPG:
     and buffers (``to_module`` once, not per call), so the soft update and the checkpoint see them; the
     actor's step back-propagates into the actor's parameters only (``inputs``), as TorchRL's detached critic
     parameters do. Same operations in the same order as TorchRL 0.15 (TD(0): r + gamma * (~terminated) * Q',
-    l2 loss, mean; lerp_ with weight 1 - (1 - tau)): the results are bit-identical (tests/test_agents_ddpg_fast.py)."""
+    l2 loss, mean; lerp_ with weight 1 - (1 - tau)): the results are bit-identical (tests/agents/test_ddpg_fast.py)."""
 
     def __init__(self, loss: DDPGLoss, updater: SoftUpdate):
         self.loss = loss

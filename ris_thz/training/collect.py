@@ -6,7 +6,7 @@ policy under ``ExplorationType.RANDOM``, then ``env.step_and_maybe_reset`` -- wi
 per step (device casts, trajectory ids, stacking a one-step rollout into a pre-allocated buffer): at one env and
 the paper's sizes the Collector's own bookkeeping took about as long as the env step and the policy together.
 The same calls in the same order draw the same random numbers, so a run's numbers do not change
-(``tests/test_collect.py`` checks it against TorchRL's Collector step by step).
+(``tests/training/test_collect.py`` checks it against TorchRL's Collector step by step).
 
 The carrier (the next step's input, as TorchRL names it) is ``_carrier``, which a checkpoint stores
 (:func:`ris_thz.training.resume.carrier_state`).

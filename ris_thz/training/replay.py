@@ -7,7 +7,7 @@ made the 100 000-transition buffer ~8 GB at ``make train``'s sizes. :class:`Chan
 transition only the prev-action parts, the action, the reward, the flags and an index into a ring of channel
 rows (one row per env per episode); :meth:`~ChannelTableReplay.sample` rebuilds the same ``observation`` /
 ``("next", "observation")`` tensors bit for bit, and draws the same indices as the plain buffer from the same
-RNG, so a run's numbers do not change (``tests/test_replay_table.py``).
+RNG, so a run's numbers do not change (``tests/training/test_replay.py``).
 
 The ring holds ``ceil(capacity / T) + 2 B`` rows: a transition leaves the buffer (FIFO, ``capacity / B`` env
 steps) before its episode's row is reused (``capacity / T + 2 B`` rows = more than ``capacity / (B T) + 1``
@@ -111,7 +111,7 @@ class ChannelTableReplay:
         small.set("channel_row", self.current.clone())
         # the buffer's writer and sampler directly (what TensorDictReplayBuffer.extend / sample call, without
         # their per-call locks and index bookkeeping: a visible share of a 1-env step); the same rows, the same
-        # RNG draw of the indices (tests/test_replay_table.py)
+        # RNG draw of the indices (tests/training/test_replay.py)
         self.buffer._writer.extend(small)
         self.new_episode = nxt.get("done").reshape(-1).to(self.device).clone()  # after done: reset channels
 

@@ -1,7 +1,7 @@
 """What a checkpoint stores besides the learner so that a resumed run continues exactly where it stopped.
 
 A run killed at any step and resumed from its last checkpoint gives the same ``metrics.csv`` values (timing
-columns aside) and ``summary.json`` as an uninterrupted run with the same seed (``tests/test_resume_exact.py``).
+columns aside) and ``summary.json`` as an uninterrupted run with the same seed (``tests/training/test_resume.py``).
 That needs, beyond the learner, counters and the global torch RNG (``ris_thz.training.run.checkpoint``):
 
 * the env's run state (:meth:`ris_thz.envs.RISEnv.run_state`: its generator, the channels it serves, the previous

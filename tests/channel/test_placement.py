@@ -1,4 +1,4 @@
-"""placement=ends (issue 11), the BS spacing key, the receiver-side extra loss and the single-user LoS link
+"""placement=ends, the BS spacing key, the receiver-side extra loss and the single-user LoS link
 budget of the issue's table (reference numbers computed with the project's own closed forms)."""
 
 from __future__ import annotations
@@ -144,7 +144,7 @@ def test_single_user_direct_snr_matches_the_closed_form():
     assert calibrate.snr_threshold_db() == pytest.approx(-12.26, abs=0.005)
 
 
-# ---- issue 11's link-budget table, first two rows (single user, pure LoS, N_i = 128, M = 8, 10 W) ------------
+# ---- the single-user link-budget table (docs/figures.md), first two rows (single user, pure LoS, N_i = 128, M = 8, 10 W) ------------
 def test_link_budget_literal_paper_row():
     """Literal `paper`: ~882 m with and without the (isotropic) RIS: the direct link carries everything."""
     sc = calibrate.preset("paper")
@@ -155,7 +155,7 @@ def test_link_budget_literal_paper_row():
 
 
 def test_link_budget_paper_aperture_row():
-    """`paper_aperture` with the former 2-lambda BS spacing: issue 11 gives 10.5 / 28.6 / 19.7 m (no RIS, 1, 2
+    """`paper_aperture` with the former 2-lambda BS spacing: the link budget gives 10.5 / 28.6 / 19.7 m (no RIS, 1, 2
     hops); lambda/2 (the new default) moves the one-hop range to ~29.9 m, no RIS is unchanged."""
     sc = calibrate.preset("paper_aperture", bs_spacing_wavelengths=2.0)
     got = [calibrate.coverage_distance(dataclasses.replace(sc, num_hops=i)) for i in (0, 1, 2)]

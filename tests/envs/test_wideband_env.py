@@ -1,4 +1,4 @@
-"""The wideband env and learners (issue 13): band-rate reward of frequency-flat (tied) phases, observation of a
+"""The wideband env and learners: band-rate reward of frequency-flat (tied) phases, observation of a
 subcarrier subset, RIS hardware on the tied phases, the sumrate GNN's gradient, the train / evaluate configs, and
 S = 1 = the narrowband env."""
 

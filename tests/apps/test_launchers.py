@@ -15,7 +15,7 @@ from omegaconf import OmegaConf
 from ris_thz.rundir import record_failed_job
 from ris_thz.sweep import EXIT_SWEEP_FAILED, job_row, key_metrics, write_sweep_summary
 
-REPO = Path(__file__).resolve().parent.parent
+REPO = Path(__file__).resolve().parents[2]
 SMALL = ["agent=ddpg", "+experiment=iid_literature", "budget=smoke", "network=small", "eval_schemes=[zf_wf]", "num_envs=4"]
 PLUGIN = {"local": "hydra_plugins.hydra_submitit_launcher", "parallel": "hydra_plugins.hydra_joblib_launcher"}
 

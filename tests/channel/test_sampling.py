@@ -22,7 +22,7 @@ from ris_thz.channel import (
 )
 from ris_thz.system import cascaded_channel
 
-CONF = Path(__file__).resolve().parents[1] / "conf"
+CONF = Path(__file__).resolve().parents[2] / "conf"
 C0 = 299_792_458.0  # m/s
 
 

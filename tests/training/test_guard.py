@@ -15,7 +15,7 @@ from ris_thz.config import CONF_DIR
 from ris_thz.training import run
 from ris_thz.training.state import FAILED_NAME, TrainingDiverged
 
-from test_hardening_cli import cli_inprocess, error_lines
+from cli import cli_inprocess, error_lines
 
 TINY = ["scenario=iid", "hop=1", "users=2", "antennas=2", "ris_elements=2", "budget=smoke", "budget.num_threads=1",
         "num_envs=4", "budget.episodes=1", "budget.episode_steps=10", "budget.eval_refine_steps=2",
@@ -23,7 +23,7 @@ TINY = ["scenario=iid", "hop=1", "users=2", "antennas=2", "ris_elements=2", "bud
         "eval_schemes=[zf_wf]", "env.norm_samples=16", "logger.log_interval=1", "budget.init_random_frames=4"]
 MLP = ["network=small", "network.actor_hidden=[8,8]", "network.critic_hidden=[8,8]"]
 SUMRATE = ["agent=sumrate", *MLP]
-DDPG = ["agent=ddpg", *MLP, "agent.batch_size=4"]  # explicit: the default agent is sumrate (issue 22)
+DDPG = ["agent=ddpg", *MLP, "agent.batch_size=4"]  # explicit: the default agent is sumrate
 
 
 def _cfg(*overrides):

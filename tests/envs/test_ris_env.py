@@ -1,4 +1,4 @@
-"""RISEnv + transforms (issue 4): specs, feasibility, reward, transforms, seeding, collectors, errors."""
+"""RISEnv + transforms: specs, feasibility, reward, transforms, seeding, collectors, errors."""
 
 from __future__ import annotations
 
@@ -326,7 +326,7 @@ def test_build_transforms_requires_stats():
 def test_default_yaml_matches_schema():
     from pathlib import Path
 
-    path = Path(__file__).resolve().parent.parent / "conf" / "env" / "default.yaml"
+    path = Path(__file__).resolve().parents[2] / "conf" / "env" / "default.yaml"
     merged = OmegaConf.merge(OmegaConf.structured(EnvConfig), OmegaConf.load(path))  # rejects unknown keys
     assert OmegaConf.to_object(merged) == EnvConfig()  # the YAML states the dataclass defaults
 

@@ -1,4 +1,4 @@
-"""Issue 22: the learner over the whole cell -- the sum-rate ascent direction (a brute-force autograd twin), the
+"""The learner over the whole cell -- the sum-rate ascent direction (a brute-force autograd twin), the
 unrolled ascent steps of the GNN, training channels spread over a distance range (reproducible, covering it)."""
 
 from __future__ import annotations
@@ -192,7 +192,7 @@ def test_range_keys_refuse_bad_values(tmp_path, override, message):
 
 def test_training_summary_reports_equal_time_and_the_inference_cost(tmp_path):
     """The summary of a sumrate run: the single action's inference ms per channel (load / env build apart) and AO /
-    align stopped at that time per channel (issue 22), and the held-out result is the single action."""
+    align stopped at that time per channel, and the held-out result is the single action."""
     from ris_thz.train import run
 
     summary = run(_train_cfg(tmp_path, "eval_schemes=[zf_wf,ao]"), tmp_path, progress=False)

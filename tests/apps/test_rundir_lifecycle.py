@@ -1,4 +1,4 @@
-"""Hardening II (issue 23): a run dir belongs to one run, every way a job ends is recorded, resources are
+"""A run dir belongs to one run, every way a job ends is recorded, resources are
 checked before a run starts. Tiny smoke configs; the subprocess cases start side by side."""
 
 from __future__ import annotations
@@ -20,9 +20,9 @@ from hydra.experimental.callback import Callback
 
 from ris_thz.rundir import FAILED_NAME, FIGURES_MARKERS, LOCK_NAME, RunDirLock, held_run
 
-from test_hardening_cli import assert_one_line_error, cli_inprocess, error_lines
+from cli import assert_one_line_error, cli_inprocess, error_lines
 
-REPO = Path(__file__).resolve().parent.parent
+REPO = Path(__file__).resolve().parents[2]
 TINY = ["agent=ddpg", "scenario=iid", "hop=1", "users=2", "antennas=2", "ris_elements=2", "budget=smoke",
         "budget.num_threads=1", "num_envs=4", "budget.episodes=1", "budget.episode_steps=4",
         "budget.eval_refine_steps=2", "budget.eval_channels=4", "budget.eval_polish_iters=0", "eval_schemes=[zf_wf]",
@@ -301,7 +301,7 @@ def test_signals_segfaults_and_full_disks_are_recorded(tmp_path):
 
 def test_a_hydra_usage_error_is_one_line(tmp_path, monkeypatch, capsys):
     import ris_thz.train
-    from test_hardening_cli import _reset_hydra
+    from cli import _reset_hydra
 
     monkeypatch.setattr(sys, "argv", ["ris_thz.train", "-m", "seed=0,1", f"hydra.sweep.dir={tmp_path / 's'}",
                                       "--cfg", "hydra"])

@@ -14,7 +14,7 @@ from pathlib import Path
 
 import pytest
 
-from test_train_run import _cfg
+from hydra_cache import tiny_train_cfg as _cfg
 
 from ris_thz.train import run
 

@@ -11,7 +11,7 @@ from ris_thz.checkpoint import CHECKPOINT_NAME, load_checkpoint, plain_state, sa
 from ris_thz.config import CONF_DIR
 from ris_thz.training import run
 
-from test_hardening_cli import EVALUATE_BASE, TRAIN_BASE, assert_one_line_error, cli_subprocess
+from cli import EVALUATE_BASE, TRAIN_BASE, assert_one_line_error, cli_subprocess
 
 
 class Payload:

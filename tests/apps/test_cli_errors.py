@@ -9,17 +9,15 @@ sample also runs as real subprocesses (``python -m ...``).
 
 from __future__ import annotations
 
-import contextlib
 import importlib
-import io
 import json
-import os
-import subprocess
 import sys
 import time
 from pathlib import Path
 
 import pytest
+from cli import (EVALUATE_BASE, TRAIN_BASE, _reset_hydra, assert_one_line_error, cli_composed, cli_inprocess,
+                 cli_subprocess)
 
 # (argv after the module, the key the error must name first, a fragment of the message)
 TRAIN_BAD = [
@@ -88,13 +86,13 @@ TRAIN_BAD = [
     # memory, resume, file system
     (["agent=ddpg", "hop=9", "ris_elements=1024"], "agent.buffer_size", "hop=9, ris_elements=1024"),
     (["resume=/nonexistent/run"], "resume", "no such file '/nonexistent/run'"),
-    # issue 23: pre-flight memory (the dominating key and the estimate), values the run would replace silently
+    # pre-flight memory (the dominating key and the estimate), values the run would replace silently
     (["agent=sumrate", "num_envs=1000000"], "num_envs", "this training run needs ~"),
     (["agent=ddpg", "num_envs=1000000"], "num_envs", "GiB of memory (RAM + swap) on this machine; lower num_envs"),
     (["subcarriers=100000"], "subcarriers", "this training run needs ~"),
     (["env.episode_steps=0"], "env.episode_steps", "must be an integer >= 1, got 0 (training takes"),
     (["eval_schemes=[zf_wf,zf_wf]"], "eval_schemes", "zf_wf listed more than once"),
-    # issue 23: physical ranges (were "training diverged at step 1", or trained at a meaningless geometry)
+    # physical ranges (were "training diverged at step 1", or trained at a meaningless geometry)
     (["tx_power_w=1e308"], "tx_power_w", "must be a finite number <= 1e6 (W; 1e6 W = 90 dBm"),
     (["csi_nmse=1e300"], "csi_nmse", "must be a finite number in [0, 100] (linear NMSE"),
     (["distance=1e-300"], "distance", "must be a finite number >= 1 (m; the users' disk, radius "
@@ -126,12 +124,12 @@ EVALUATE_BAD = [
     (["scenario.snr_db=10"], "scenario.snr_db", "has no effect for kind=geometric"),
     (["scenario.frequency_hz=5e12", "scenario.absorption.allow_extrapolation=true"], "distance",
      "leave no usable signal"),
-    # issue 23: pre-flight memory (the channel set is generated at once), duplicate schemes
+    # pre-flight memory (the channel set is generated at once), duplicate schemes
     (["num_channels=100000000"], "num_channels", "this evaluation needs ~"),
     (["subcarriers=100000"], "subcarriers", "this evaluation needs ~"),
     (["schemes=[zf_wf,zf_wf]"], "schemes", "zf_wf listed more than once; give each scheme once"),
     (["schemes=[zf_wf,ddpg,policy]"], "schemes", "ddpg and policy both name the trained policy"),
-    # issue 23: physical ranges (were "a numerical breakdown of the solver", or 0.0 at a meaningless geometry)
+    # physical ranges (were "a numerical breakdown of the solver", or 0.0 at a meaningless geometry)
     (["tx_power_w=1e308"], "tx_power_w", "must be a finite number <= 1e6"),
     (["csi_nmse=1e300"], "csi_nmse", "must be a finite number in [0, 100]"),
     (["distances=[1e-9]"], "distances", "every distance must be a finite number >= 1 (m; the users' disk"),
@@ -141,89 +139,12 @@ EVALUATE_BAD = [
     (["scenario.noise_figure_db=-1e300"], "scenario.noise_figure_db", "in [-100, 100]"),
     (["scenario.tx_power_w=1e7"], "scenario.tx_power_w", "must be a finite number <= 1e6"),
 ]
-TRAIN_BASE = ["budget=smoke", "budget.num_threads=1"]
-EVALUATE_BASE = ["num_channels=2", "schemes=[zf_wf]"]
 # the sample that also runs as real subprocesses (one interpreter start each)
 SUBPROCESS_SAMPLE = [
     ("ris_thz.train", ["users=2.5"], "users"),
     ("ris_thz.train", ["scenario.noise_figure_db=nan"], "scenario.noise_figure_db"),
     ("ris_thz.evaluate", ["scenario.ris_offset_m=nan"], "scenario.ris_offset_m"),
 ]
-
-
-def _reset_hydra() -> None:
-    from hydra.core.global_hydra import GlobalHydra
-    from hydra.core.hydra_config import HydraConfig
-
-    GlobalHydra.instance().clear()
-    HydraConfig.instance().cfg = None
-
-
-def cli_inprocess(module: str, *args: str, hydra_dir: Path) -> tuple[int, str]:
-    """(exit code, stderr) of ``python -m <module> <args>`` run through its ``main()`` in this process."""
-    mod = importlib.import_module(module)
-    argv = sys.argv
-    sys.argv = [module, *args, f"hydra.run.dir={hydra_dir}"]
-    err = io.StringIO()
-    code = 0
-    _reset_hydra()
-    try:
-        with contextlib.redirect_stderr(err), contextlib.redirect_stdout(io.StringIO()):
-            mod.main()
-    except SystemExit as exit_:
-        code = exit_.code if isinstance(exit_.code, int) else 1
-    finally:
-        sys.argv = argv
-        _reset_hydra()
-    return code, err.getvalue()
-
-
-def cli_composed(module: str, *args: str) -> tuple[int, str] | None:
-    """(exit code, stderr) of the app function under ``clean_errors`` on one composition of ``args``; None when
-    Hydra rejects the composition (then only ``main()`` shows the CLI's answer)."""
-    from hydra import compose, initialize_config_dir
-
-    from ris_thz.config import CONF_DIR
-
-    mod = importlib.import_module(module)
-    _reset_hydra()
-    try:
-        with initialize_config_dir(config_dir=CONF_DIR, version_base=None):
-            cfg = compose(module.rsplit(".", 1)[-1], overrides=list(args))
-    except Exception:  # noqa: BLE001  (Hydra's own error)
-        return None
-    finally:
-        _reset_hydra()
-    err = io.StringIO()
-    code = 0
-    try:
-        with contextlib.redirect_stderr(err), contextlib.redirect_stdout(io.StringIO()):
-            mod.hydra_main.__wrapped__(cfg)
-    except SystemExit as exit_:
-        code = exit_.code if isinstance(exit_.code, int) else 1
-    return code, err.getvalue()
-
-
-def cli_subprocess(module: str, *args: str, tmp: Path, env: dict | None = None) -> subprocess.CompletedProcess:
-    full_env = {k: v for k, v in os.environ.items() if k != "HYDRA_FULL_ERROR"}
-    full_env.update({"WANDB_MODE": "disabled", **(env or {})})
-    return subprocess.run([sys.executable, "-m", module, *args, f"hydra.run.dir={tmp / 'hydra'}"],
-                          capture_output=True, text=True, timeout=300, env=full_env,
-                          cwd=Path(__file__).resolve().parent.parent)
-
-
-def error_lines(stderr: str) -> list[str]:
-    return [line for line in stderr.splitlines() if line.startswith("error:")]
-
-
-def assert_one_line_error(code: int, stderr: str, key: str, fragment: str = "") -> str:
-    assert code == 2, stderr
-    assert "Traceback" not in stderr, stderr
-    errors = error_lines(stderr)
-    assert len(errors) == 1, stderr
-    assert errors[0].startswith(f"error: {key}") and errors[0][len(f"error: {key}")] in ":= ", errors[0]
-    assert fragment in errors[0], errors[0]
-    return errors[0]
 
 
 def _cases():
@@ -347,7 +268,7 @@ def test_resume_refuses_overrides_and_keeps_the_original_invocation(tmp_path):
 
 
 def test_physical_ranges_keep_every_preset_and_figure_valid():
-    """The bounds of issue 23 refuse no preset: d = 1 .. 20 m (the figures' axis) in every scenario, the edges
+    """The physical bounds refuse no preset: d = 1 .. 20 m (the figures' axis) in every scenario, the edges
     tx_power_w = 1e6 W, csi_nmse = 100, noise figure +-100 dB, 1 GHz .. 10 THz without absorption."""
     from hydra import compose, initialize_config_dir
 
@@ -356,7 +277,7 @@ def test_physical_ranges_keep_every_preset_and_figure_valid():
     _reset_hydra()
     with initialize_config_dir(config_dir=CONF_DIR, version_base=None):
         for scenario in sorted(p.stem for p in (Path(CONF_DIR) / "scenario").glob("*.yaml")):
-            if scenario == "file":  # needs a channel-set file and has no distance (tests/test_channel_io.py)
+            if scenario == "file":  # needs a channel-set file and has no distance (tests/channel/test_io.py)
                 continue
             distances = {"iid": "[]", "paper_network": "[5,10,20]"}.get(scenario, "[1,2,5,10,20]")  # network: the
             # users' disk (user_spread_m = 3.5 m) must lie in front of the BS
@@ -406,7 +327,7 @@ def _guard_ctx(tmp_path, *, power=10.0, nmse_estimate=False):
     ({}, None, "training diverged at step 1: reward = nan"),
 ])
 def test_a_non_finite_first_reward_names_the_input_first(tmp_path, case, key, fragment):
-    """Issue 23: a reward that is not finite checks P_t, the noise, the channels and the CSI estimate first and
+    """A reward that is not finite checks P_t, the noise, the channels and the CSI estimate first and
     names the key (exit 3 and failed.json as any divergence); with finite inputs it is training's."""
     from ris_thz.rundir import TrainingDiverged
     from ris_thz.training.guard import check_finite

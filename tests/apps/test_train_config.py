@@ -20,7 +20,7 @@ def _compose(overrides=(), hydra_cfg=False):
 
 
 def test_defaults_compose_and_resolve():
-    """The default agent is the learner that measures best held-out (issue 22: sumrate + the GNN it brings);
+    """The default agent is the learner that measures best held-out (sumrate + the GNN it brings);
     agent=ddpg brings its own MLP preset, and network=<preset> still replaces either."""
     cfg = _compose()
     assert cfg.agent.name == "sumrate" and cfg.network.name == "gnn" and cfg.budget.name == "quick"

@@ -11,21 +11,17 @@ import pytest
 import torch
 from hydra import compose, initialize_config_dir
 
-from hydra_cache import compose_cached
+from hydra_cache import TINY_TRAIN as TINY
+from hydra_cache import compose_cached, tiny_train_cfg
 from ris_thz.config import CONF_DIR
 from ris_thz.config import effective_config, resolve_device
 from ris_thz.evaluation import heldout_set as heldout_channels
 from ris_thz.training import run
 
-TINY = [
-    "agent=ddpg", "scenario=iid", "hop=1", "users=2", "antennas=2", "ris_elements=2", "budget=smoke", "num_envs=8",
-    "network=small", "network.actor_hidden=[32,32]", "network.critic_hidden=[32,32]", "eval_schemes=[zf_wf]",
-    "env.norm_samples=64", "agent.batch_size=32", "logger.log_interval=5",
-]
 
 
 def _cfg(*overrides):
-    return compose_cached("train", [*TINY, *overrides])
+    return tiny_train_cfg(*overrides)
 
 
 def _rows(path):

@@ -1,4 +1,4 @@
-"""Imperfect CSI (issue 12): the estimate's statistics, design-on-estimate / score-on-truth in solve(), the
+"""Imperfect CSI: the estimate's statistics, design-on-estimate / score-on-truth in solve(), the
 env and the evaluation, and that perfect CSI (csi_nmse = 0) changes no number."""
 
 from __future__ import annotations

@@ -1,4 +1,4 @@
-"""Wideband OFDM channels and beamforming (issue 13): per-subcarrier physics, tapped-delay correlation, beam squint
+"""Wideband OFDM channels and beamforming: per-subcarrier physics, tapped-delay correlation, beam squint
 of a frequency-flat RIS against its closed form, the true-time-delay RIS, the wideband AO and S = 1 = narrowband."""
 
 from __future__ import annotations
