@@ -152,7 +152,7 @@ def test_a_crash_writes_failed_json_and_one_line(tmp_path, monkeypatch):
 
 
 class SegfaultOnSeed13(Callback):
-    """A Hydra callback (``+hydra.callbacks.segv._target_=test_hardening_lifecycle.SegfaultOnSeed13``): the job
+    """A Hydra callback (``+hydra.callbacks.segv._target_=test_rundir_lifecycle.SegfaultOnSeed13``): the job
     with seed 13 dies of a real SIGSEGV inside its task function (a stand-in for a native-code crash); the job
     with seed 1 writes ``<job dir>/started`` and waits (to be interrupted)."""
 
@@ -214,9 +214,9 @@ def test_signals_segfaults_and_full_disks_are_recorded(tmp_path):
                    env=_env(PYTHONIOENCODING="ascii"))
     term = _popen("ris_thz.train", *full, f"out_dir={tmp_path / 'term'}", f"hydra.run.dir={tmp_path / 'h1'}")
     sweep = _popen("ris_thz.train", "-m", *TINY, "seed=13,0,1", "budget.num_threads=100000",
-                   "+hydra.callbacks.segv._target_=test_hardening_lifecycle.SegfaultOnSeed13",
+                   "+hydra.callbacks.segv._target_=test_rundir_lifecycle.SegfaultOnSeed13",
                    f"hydra.sweep.dir={tmp_path / 'sweep'}", "hydra.sweep.subdir=${hydra.job.num}",
-                   env=_env(PYTHONPATH=str(REPO / "tests")))
+                   env=_env(PYTHONPATH=os.pathsep.join([str(REPO / "tests" / "apps"), str(REPO / "tests")])))
     _signal_at_step(term, tmp_path / "term", signal.SIGTERM, 10)
 
     # in this process meanwhile: SIGINT (a thread sends it once training is under way) ...
