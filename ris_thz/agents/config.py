@@ -221,4 +221,6 @@ class BudgetConfig:
 
 
 AGENT_SCHEMAS: dict[str, type] = {"ddpg": DDPGConfig, "td3": TD3Config, "sumrate": SumRateConfig}  # algorithm -> schema (ConfigStore: agent/<key>_schema)
-NETWORK_SCHEMAS: dict[str, type] = {"mlp": MLPConfig, "gnn": GNNConfig}  # kind -> schema (ConfigStore: network/<key>_schema)
+from .router import RouterConfig  # noqa: E402  (the learned router's schema lives beside its code)
+
+NETWORK_SCHEMAS: dict[str, type] = {"mlp": MLPConfig, "gnn": GNNConfig, "router": RouterConfig}  # kind -> schema (ConfigStore: network/<key>_schema)

@@ -55,7 +55,7 @@ def at_users(cfg, users: int) -> None:
 def any_users(cfg) -> bool:
     """Whether the run's policy runs at any number of users K (``network=gnn`` with ``arch=gnn``)."""
     net = cfg.get("network", {}) or {}
-    return net.get("kind") == "gnn" and net.get("arch", "gnn") == "gnn"
+    return net.get("kind") == "router" or (net.get("kind") == "gnn" and net.get("arch", "gnn") == "gnn")
 
 
 SIZE_KEYS = (("hop", "num_hops"), ("users", "users"), ("antennas", "antennas"), ("ris_elements", "ris_elements"))
@@ -64,14 +64,18 @@ SIZE_KEYS = (("hop", "num_hops"), ("users", "users"), ("antennas", "antennas"), 
 
 def policy_sizes(scenario) -> dict:
     """{scenario field: value} of :data:`SIZE_KEYS` from a scenario mapping (a config or checkpoint dict);
-    KeyError / TypeError / ValueError when one is missing or not an integer."""
+    KeyError / TypeError / ValueError when one is missing or not an integer. A RIS network
+    (``kind=network``) has hop 0: the learned router runs at any number of RISs R."""
+    if scenario.get("kind") == "network":
+        return {name: 0 if name == "num_hops" else int(scenario[name]) for _, name in SIZE_KEYS}
     return {name: int(scenario[name]) for _, name in SIZE_KEYS}
 
 
 def channel_sizes(channels: Channels) -> dict:
     """{scenario field: value} of :data:`SIZE_KEYS` of a channel set (N_i: one number when every RIS has it)."""
     ris = list(channels.ris_elements)
-    return {"num_hops": channels.num_hops, "users": channels.num_users, "antennas": channels.num_antennas,
+    return {"num_hops": 0 if channels.network is not None else channels.num_hops, "users": channels.num_users,
+            "antennas": channels.num_antennas,
             "ris_elements": ris[0] if len(set(ris)) == 1 else ris}
 
 
@@ -140,6 +144,10 @@ def evaluate_policy(checkpoint_path_or_run_dir: str | Path, channels: Channels, 
         (sum_rate [B] float64 on CPU, F [B, M, K] complex, phases: I tensors [B, N_i] complex).
     """
     device = torch.device(device) if device is not None else channels.device
+    if channels.network is not None:  # a RIS network: the learned router's single action (training.router)
+        from .router import router_checkpoint_action
+
+        return router_checkpoint_action(checkpoint_path_or_run_dir, channels, device=device, timing=timing)
     t0 = time.perf_counter()
     actor, cfg, env, steps = load_policy(checkpoint_path_or_run_dir, channels, steps=refine_steps, device=device,
                                          estimates=estimates)

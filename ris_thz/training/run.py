@@ -41,6 +41,7 @@ from .ddpg import METRIC_FIELDS
 from .policy import evaluate_learner, policy_steps
 from .registry import get_agent
 from .resume import REPLAY_NAME, load_rng_state, rng_state
+from .router import NetworkBatches, is_network, network_defaults
 from .state import RunState, TrainContext
 
 log = logging.getLogger(__name__)
@@ -51,6 +52,7 @@ def resolve_run(cfg: DictConfig, out_dir: str | Path, state: dict | None = None
     """(effective config, run dir, checkpoint state or None): a resumed run continues with the config it
     started with, in its own dir; ``state``: its checkpoint when the caller has read it already."""
     if not cfg.get("resume"):
+        network_defaults(cfg)  # a RIS network scenario trains the learned router (training.router)
         check_composed(cfg)
         check_train_memory(cfg, only=("num_envs",))  # before the replay check, which would blame its buffer
         return effective_config(cfg), Path(out_dir), None
@@ -103,11 +105,18 @@ def checkpoint(path: Path, ctx: TrainContext) -> None:
         save_checkpoint(path.parent / REPLAY_NAME, {"step": state.step, "replay": replay})
     save_checkpoint(path, {
         "config": OmegaConf.to_container(cfg, resolve=True),
-        "obs_dim": int(env.observation_spec["observation"].shape[-1]), "action_dim": int(env.action_spec.shape[-1]),
+        **_spec_dims(env),
         "agent": learner.state_dict(), "lrs": learner.lrs(), **state.state_dict(), **rng_state(ctx.device),
         "norm_stats": getattr(env, "norm_stats", None), "trainer": trainer,
         "replay_step": state.step if replay is not None else None, "replay_skipped": skipped,
     })
+
+
+def _spec_dims(env) -> dict:
+    """The env's observation and action sizes (None for the router's channel source, which has neither)."""
+    if not hasattr(env, "observation_spec"):
+        return {"obs_dim": None, "action_dim": None}
+    return {"obs_dim": int(env.observation_spec["observation"].shape[-1]), "action_dim": int(env.action_spec.shape[-1])}
 
 
 def load_replay_file(run_dir: Path, state: dict) -> None:
@@ -142,9 +151,13 @@ def run(cfg: DictConfig, out_dir: str | Path, *, progress: bool = True,
     label = f"{spec.name}_{cfg.mode}"
 
     eval_set, eval_seed = heldout_set(cfg, device)
-    env = make_env(cfg, batch_size=int(cfg.num_envs), device=device,
-                   channels=eval_set if cfg.mode == "online" else None,
-                   estimates=estimate_or_none(eval_set, cfg.get("csi"), eval_seed) if cfg.mode == "online" else None)
+    if is_network(cfg):  # the env holds a chain: the router trains from sampled channel batches
+        env = NetworkBatches(cfg, int(cfg.num_envs), device)
+    else:
+        env = make_env(cfg, batch_size=int(cfg.num_envs), device=device,
+                       channels=eval_set if cfg.mode == "online" else None,
+                       estimates=estimate_or_none(eval_set, cfg.get("csi"), eval_seed) if cfg.mode == "online"
+                       else None)
     env.set_seed(int(cfg.seed))
     learner = spec.build(env, cfg, device)
     state = RunState.start(int(env.batch_size[0]), device)
@@ -197,6 +210,8 @@ def evaluate_run(cfg: DictConfig, label: str, eval_set, eval_seed: int, state: R
     :func:`.policy.evaluate_learner` with the training env's ``norm_stats``) and its single action, beside the
     classical schemes and random search with as many tries."""
     scenario = as_scenario_config(cfg.scenario)
+    if is_network(cfg):  # the router's single action beside the network's solvers
+        return router_run_summary(cfg, label, eval_set, eval_seed, learner)
     steps = policy_steps(cfg)
     estimates = estimate_or_none(eval_set, cfg.get("csi"), eval_seed)  # imperfect CSI: what all schemes see
     t0 = time.perf_counter()
@@ -232,6 +247,20 @@ def evaluate_run(cfg: DictConfig, label: str, eval_set, eval_seed: int, state: R
                           polish_solver=str(cfg.budget.eval_polish_solver),
                           polish_iters=int(cfg.budget.eval_polish_iters), estimates=estimates,
                           csi=cfg.get("csi"), single_timing=single_timing)
+
+
+def router_run_summary(cfg: DictConfig, label: str, eval_set, eval_seed: int, learner) -> dict:
+    """A router run's summary: its held-out single action (one forward pass) beside ``eval_schemes`` and random
+    phases on ``eval_set`` (:func:`ris_thz.training.router.network_summary`)."""
+    from .router import network_summary, router_action
+
+    scenario = as_scenario_config(cfg.scenario)
+    timing: dict = {}
+    rate, _, _ = router_action(learner.actor, eval_set, power=tx_power_w(scenario), timing=timing)
+    return network_summary(label=label, channels=eval_set, seed=eval_seed, power=tx_power_w(scenario),
+                           bandwidth_hz=float(scenario.bandwidth_hz), schemes=list(cfg.eval_schemes or []),
+                           single_rate=rate, single_ms=timing["inference_ms_per_channel"],
+                           precoder_steps=int(learner.actor.cfg.eval_precoder_steps))
 
 
 def search_precoder(cfg: DictConfig) -> str:
