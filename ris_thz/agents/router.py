@@ -2,8 +2,10 @@
 users that outputs every RIS's phases, trained on the exact network sum rate like ``agent=sumrate``.
 
 Input: the normalised problem of one channel batch (:func:`ris_thz.beamforming.base.normalise`: noise 1,
-power 1), its links summarised by their dominant singular triplets H_l ~ sigma_l u_l v_l^H
-(:class:`ris_thz.beamforming.routing.LinkGains`, the quantities of Mei & Zhang's route model).
+power 1), its links summarised by their dominant singular triplets H_l ~ sigma_l u_l v_l^H (the quantities
+of Mei & Zhang's route model, as :class:`ris_thz.beamforming.routing.LinkGains` holds them), here from
+:data:`POWER_ITERATIONS` power iterations (:func:`dominant_triplet`) instead of a full SVD: the THz links are
+close to rank one, and the full SVD of every 64 x 64 RIS-RIS link was a quarter of the router's time.
 
 * Graph: K user nodes, R RIS nodes, an edge (k, r) between every user and every RIS. Edge features are the log
   route gains (natural log, SNR-scaled) of the routes of user k that touch RIS r, the gain product of the route
@@ -88,6 +90,59 @@ def as_router_config(cfg) -> RouterConfig:
     return check_router_config(RouterConfig(**data))
 
 
+POWER_ITERATIONS = 8  # per link; the LoS-dominated links are close to rank one (sigma_2 / sigma_1 small)
+
+
+def dominant_triplet(H: Tensor, iters: int = POWER_ITERATIONS) -> tuple[Tensor, Tensor, Tensor]:
+    """(sigma [B] >= 0, u [B, N_rx], v^H [B, N_tx]) of H [B, N_rx, N_tx] ~ sigma u v^H by ``iters`` power
+    iterations on H^H H from v_0 = H^H 1 (sigma_1 exactly for a rank-one H; the error falls as
+    (sigma_2 / sigma_1)^(2 iters) otherwise). A zero link gives sigma = 0."""
+    tiny = torch.finfo(H.real.dtype).tiny
+    v = H.mH.sum(-1)  # [B, N_tx]
+    for _ in range(int(iters)):
+        v = v / v.norm(dim=-1, keepdim=True).clamp_min(tiny)
+        v = (H.mH @ (H @ v.unsqueeze(-1))).squeeze(-1)
+    v = v / v.norm(dim=-1, keepdim=True).clamp_min(tiny)
+    Hv = (H @ v.unsqueeze(-1)).squeeze(-1)
+    sigma = Hv.norm(dim=-1)
+    return sigma, Hv / sigma.clamp_min(tiny).unsqueeze(-1).to(Hv.dtype), v.conj()
+
+
+class _Gains:
+    """Dominant triplets of every link as dense tensors over the R RISs (the layout of
+    :class:`ris_thz.beamforming.routing.LinkGains`): ``log_bs`` [B, R], ``log_ris`` [B, R, R] (entry (r, s):
+    link s -> r), ``log_users`` [B, K, R] (log sigma^2, -inf where a link is missing); ``u_bs`` [B, R, N],
+    ``u_ris`` [B, R, R, N] receive-side, ``v_ris`` [B, R, R, N], ``v_users`` [B, K, R, N] transmit-side rows."""
+
+    def __init__(self, links, B: int, K: int, dtype, device):
+        sizes = set(links.ris_elements)
+        if len(sizes) != 1:
+            raise ValueError(f"network=router: every RIS needs the same element count, got {links.ris_elements}")
+        R, N = links.num_ris, sizes.pop()
+        real = torch.empty((), dtype=dtype).real.dtype
+        ninf = lambda *s: torch.full(s, -math.inf, dtype=real, device=device)  # noqa: E731
+        ones = lambda *s: torch.ones(s, dtype=dtype, device=device)  # noqa: E731
+        self.log_bs, self.u_bs = ninf(B, R), ones(B, R, N)
+        self.log_ris, self.u_ris, self.v_ris = ninf(B, R, R), ones(B, R, R, N), ones(B, R, R, N)
+        self.log_users, self.v_users = ninf(B, K, R), ones(B, K, R, N)
+        if links.bs:
+            keys = list(links.bs)
+            sigma, u, _ = dominant_triplet(torch.stack([links.bs[r] for r in keys], 1).flatten(0, 1))
+            self.log_bs[:, keys] = sigma.square().log().view(B, -1)
+            self.u_bs[:, keys] = u.view(B, len(keys), N)
+        if links.ris:
+            keys = list(links.ris)
+            sigma, u, vh = dominant_triplet(torch.stack([links.ris[k] for k in keys], 1).flatten(0, 1))
+            rows, cols = [k[0] for k in keys], [k[1] for k in keys]
+            self.log_ris[:, rows, cols] = sigma.square().log().view(B, -1)
+            self.u_ris[:, rows, cols] = u.view(B, len(keys), N)
+            self.v_ris[:, rows, cols] = vh.view(B, len(keys), N)
+        for r, G in links.users.items():
+            power = G.abs().square().sum(-1)  # [B, K]
+            self.log_users[:, :, r] = power.log()
+            self.v_users[:, :, r] = G / power.sqrt().clamp_min(torch.finfo(real).tiny).unsqueeze(-1).to(dtype)
+
+
 def _mlp(i: int, o: int) -> nn.Sequential:
     return nn.Sequential(nn.Linear(i, o), nn.ReLU(), nn.Linear(o, o), nn.LayerNorm(o))
 
@@ -110,12 +165,10 @@ class RouteFeatures:
     """
 
     def __init__(self, problem):
-        from ..beamforming.routing import LinkGains
-
         links = problem.network
         B, K, R = problem.batch_size, problem.num_users, links.num_ris
         with torch.no_grad():
-            g = LinkGains(links, B, K, problem.w.dtype, problem.w.device)
+            g = _Gains(links, B, K, problem.w.dtype, problem.w.device)
             real = g.log_bs.dtype
             direct = problem.w.abs().square().sum(-1).to(real).clamp_min(1e-30).log()  # [B, K]
             one = g.log_bs.unsqueeze(1) + g.log_users  # [B, K, R]
@@ -249,7 +302,7 @@ class RouterPolicy(nn.Module):
         if len(self.log_eta):
             phases = self._ascent(problem, phases, int(self.cfg.precoder_steps))
         h = network_channel(links, problem.w, phases)
-        F = unrolled_wmmse(h, steps, 1.0, 1.0)
+        F = unrolled_wmmse(h, steps, 1.0, 1.0)  # from RZF: the same precoder as inside the objective
         info = {"serve": serve.detach(), "sum_rate": sum_rate(h, F, 1.0).detach()}
         return phases, F, info
 
