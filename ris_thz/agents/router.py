@@ -291,14 +291,15 @@ class RouterPolicy(nn.Module):
         serve = serve.index_add(2, users[has], a[..., has])
         links = problem.network
         phases = [theta[:, i] for i in range(R)]
-        if self.cfg.cophase:
+        if self.cfg.cophase:  # every RIS turned against the same phases (Jacobi): independent of the RIS order
+            full = network_channel(links, problem.w, phases)
+            turns = []
             for i in range(R):
                 off = [t if j != i else torch.zeros_like(t) for j, t in enumerate(phases)]
                 c = network_channel(links, problem.w, off)
-                d = network_channel(links, problem.w, phases) - c
-                w_k = (serve[:, i] + 1e-6).to(cdt)  # [B, K]
-                turn = _sgn(((d.conj() * c).sum(-1) * w_k).sum(-1))  # [B]
-                phases[i] = phases[i] * turn.unsqueeze(-1)
+                weight = (serve[:, i] + 1e-6).to(cdt)  # [B, K]
+                turns.append(_sgn((((full - c).conj() * c).sum(-1) * weight).sum(-1)))  # [B]
+            phases = [t * turn.unsqueeze(-1) for t, turn in zip(phases, turns)]
         if len(self.log_eta):
             phases = self._ascent(problem, phases, int(self.cfg.precoder_steps))
         h = network_channel(links, problem.w, phases)
