@@ -325,7 +325,7 @@ class RouterPolicy(nn.Module):
                 rate = sum_rate(h, unrolled_wmmse(h, steps, 1.0, 1.0), 1.0)
                 (grad,) = torch.autograd.grad(rate.sum(), angle, create_graph=create)
                 rms = grad.square().mean((-2, -1), keepdim=True).sqrt().clamp_min(1e-12)
-                angle = angle + self.log_eta[t].exp() * grad / (rms.detach() if create else rms)
+                angle = angle + self.log_eta[t].exp() * grad / rms
                 if not create:
                     angle = angle.detach().requires_grad_(True)
         theta = torch.polar(torch.ones_like(angle), angle if create else angle.detach())
