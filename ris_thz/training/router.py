@@ -51,7 +51,7 @@ def network_defaults(cfg: DictConfig) -> DictConfig:
     """The train config of a network scenario, before validation: ``agent=sumrate`` (the default) with
     ``network=router`` in place of the agent preset's chain network (``gnn``) unless ``network=`` was typed;
     ``eval_schemes`` the network's solvers unless typed. Refused (ValueError naming the key): another agent,
-    ``network=`` a chain network, ``mode=online``, ``users_range``, ``distance_range``; and ``network=router``
+    ``network=`` a chain network (or ``network.<key>`` overrides without ``network=router``), ``mode=online``, ``users_range``, ``distance_range``; and ``network=router``
     on a chain scenario. Returns ``cfg`` (changed in place) for a network, else ``cfg`` unchanged."""
     kind = str(OmegaConf.select(cfg, "network.kind", default="") or "")
     if not is_network(cfg):
@@ -65,6 +65,10 @@ def network_defaults(cfg: DictConfig) -> DictConfig:
                          f"router); agent={cfg.agent.get('name', algorithm)} needs a RIS chain scenario")
     typed = {o.partition("=")[0].lstrip("+~") for o in _typed_overrides()}
     if kind != "router":
+        loose = sorted(k for k in typed if k.startswith("network."))
+        if loose and "network" not in typed:
+            raise ValueError(f"network: {loose[0]} would set the chain policy's key; on scenario.kind=network pass "
+                             "network=router with it (network=router network.<key>=...)")
         if "network" in typed:
             raise ValueError(f"network: scenario.kind=network takes network=router (the learned router), got "
                              f"network={cfg.network.get('name', kind)} (a chain policy)")
