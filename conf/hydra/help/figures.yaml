@@ -11,7 +11,7 @@ template: |-
   Preset groups (group=preset; * = this app's default):
     scenario        file, iid, paper*, paper_aperture, paper_blocked, paper_calibrated, paper_ends, paper_multiray, paper_network, raytraced
     agent           ddpg*, ddpg_paper, sumrate, td3
-    network         gnn, large, paper*, small
+    network         gnn, large, paper*, router, small
     budget          paper, quick*, smoke
     env             default*
     logger          csv*, tensorboard, wandb
