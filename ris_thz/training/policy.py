@@ -145,7 +145,7 @@ def evaluate_policy(checkpoint_path_or_run_dir: str | Path, channels: Channels, 
     """
     device = torch.device(device) if device is not None else channels.device
     if channels.network is not None:  # a RIS network: the learned router's single action (training.router)
-        from .router import router_checkpoint_action
+        from ..evaluation.router import router_checkpoint_action
 
         return router_checkpoint_action(checkpoint_path_or_run_dir, channels, device=device, timing=timing)
     t0 = time.perf_counter()

@@ -41,7 +41,8 @@ from .ddpg import METRIC_FIELDS
 from .policy import evaluate_learner, policy_steps
 from .registry import get_agent
 from .resume import REPLAY_NAME, load_rng_state, rng_state
-from .router import NetworkBatches, is_network, network_defaults
+from ..evaluation.router import is_network
+from .router import NetworkBatches, build_router, network_defaults
 from .state import RunState, TrainContext
 
 log = logging.getLogger(__name__)
@@ -159,7 +160,7 @@ def run(cfg: DictConfig, out_dir: str | Path, *, progress: bool = True,
                        estimates=estimate_or_none(eval_set, cfg.get("csi"), eval_seed) if cfg.mode == "online"
                        else None)
     env.set_seed(int(cfg.seed))
-    learner = spec.build(env, cfg, device)
+    learner = build_router(env, cfg, device) if is_network(cfg) else spec.build(env, cfg, device)
     state = RunState.start(int(env.batch_size[0]), device)
     if resume_state is not None:
         learner.load_state_dict(resume_state["agent"])
@@ -251,8 +252,8 @@ def evaluate_run(cfg: DictConfig, label: str, eval_set, eval_seed: int, state: R
 
 def router_run_summary(cfg: DictConfig, label: str, eval_set, eval_seed: int, learner) -> dict:
     """A router run's summary: its held-out single action (one forward pass) beside ``eval_schemes`` and random
-    phases on ``eval_set`` (:func:`ris_thz.training.router.network_summary`)."""
-    from .router import network_summary, router_action
+    phases on ``eval_set`` (:func:`ris_thz.evaluation.router.network_summary`)."""
+    from ..evaluation.router import network_summary, router_action
 
     scenario = as_scenario_config(cfg.scenario)
     timing: dict = {}

@@ -109,10 +109,6 @@ def make_policy(env, cfg):
 
 
 def build_sumrate(env, cfg, device: torch.device) -> SumRateLearner:
-    if cfg.network.kind == "router":  # a RIS network scenario: the learned router on sampled channel batches
-        from .router import build_router
-
-        return build_router(env, cfg, device)
     total = int(cfg.budget.episodes) * int(cfg.budget.episode_steps)
     return SumRateLearner(make_policy(env, cfg).to(device), OmegaConf.to_object(cfg.agent), total)
 
