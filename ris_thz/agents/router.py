@@ -35,6 +35,7 @@ element-wise); N, M, K and R are free.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass
 
@@ -108,39 +109,29 @@ def dominant_triplet(H: Tensor, iters: int = POWER_ITERATIONS) -> tuple[Tensor, 
     return sigma, Hv / sigma.clamp_min(tiny).unsqueeze(-1).to(Hv.dtype), v.conj()
 
 
-class _Gains:
-    """Dominant triplets of every link as dense tensors over the R RISs (the layout of
-    :class:`ris_thz.beamforming.routing.LinkGains`): ``log_bs`` [B, R], ``log_ris`` [B, R, R] (entry (r, s):
-    link s -> r), ``log_users`` [B, K, R] (log sigma^2, -inf where a link is missing); ``u_bs`` [B, R, N],
-    ``u_ris`` [B, R, R, N] receive-side, ``v_ris`` [B, R, R, N], ``v_users`` [B, K, R, N] transmit-side rows."""
+def _gains(links, B: int, K: int, dtype, device):
+    """Dominant triplets of every link as dense tensors over the R RISs: a
+    :class:`ris_thz.beamforming.routing.LinkGains` (``log_bs`` [B, R], ``log_ris`` [B, R, R] with entry (r, s)
+    the link s -> r, ``log_users`` [B, K, R]: log sigma^2, -inf where a link is missing; ``u_bs``, ``u_ris``
+    receive-side, ``v_ris``, ``v_users`` transmit-side rows) whose BS and RIS-RIS triplets come from
+    :func:`dominant_triplet` instead of the SVD (the user links are vectors: exact either way)."""
+    from ..beamforming.routing import LinkGains
 
-    def __init__(self, links, B: int, K: int, dtype, device):
-        sizes = set(links.ris_elements)
-        if len(sizes) != 1:
-            raise ValueError(f"network=router: every RIS needs the same element count, got {links.ris_elements}")
-        R, N = links.num_ris, sizes.pop()
-        real = torch.empty((), dtype=dtype).real.dtype
-        ninf = lambda *s: torch.full(s, -math.inf, dtype=real, device=device)  # noqa: E731
-        ones = lambda *s: torch.ones(s, dtype=dtype, device=device)  # noqa: E731
-        self.log_bs, self.u_bs = ninf(B, R), ones(B, R, N)
-        self.log_ris, self.u_ris, self.v_ris = ninf(B, R, R), ones(B, R, R, N), ones(B, R, R, N)
-        self.log_users, self.v_users = ninf(B, K, R), ones(B, K, R, N)
-        if links.bs:
-            keys = list(links.bs)
-            sigma, u, _ = dominant_triplet(torch.stack([links.bs[r] for r in keys], 1).flatten(0, 1))
-            self.log_bs[:, keys] = sigma.square().log().view(B, -1)
-            self.u_bs[:, keys] = u.view(B, len(keys), N)
-        if links.ris:
-            keys = list(links.ris)
-            sigma, u, vh = dominant_triplet(torch.stack([links.ris[k] for k in keys], 1).flatten(0, 1))
-            rows, cols = [k[0] for k in keys], [k[1] for k in keys]
-            self.log_ris[:, rows, cols] = sigma.square().log().view(B, -1)
-            self.u_ris[:, rows, cols] = u.view(B, len(keys), N)
-            self.v_ris[:, rows, cols] = vh.view(B, len(keys), N)
-        for r, G in links.users.items():
-            power = G.abs().square().sum(-1)  # [B, K]
-            self.log_users[:, :, r] = power.log()
-            self.v_users[:, :, r] = G / power.sqrt().clamp_min(torch.finfo(real).tiny).unsqueeze(-1).to(dtype)
+    g = LinkGains(dataclasses.replace(links, bs={}, ris={}), B, K, dtype, device)  # the users' part, the layout
+    N = g.u_bs.shape[-1]
+    if links.bs:
+        keys = list(links.bs)
+        sigma, u, _ = dominant_triplet(torch.stack([links.bs[r] for r in keys], 1).flatten(0, 1))
+        g.log_bs[:, keys] = sigma.square().log().view(B, -1)
+        g.u_bs[:, keys] = u.view(B, len(keys), N)
+    if links.ris:
+        keys = list(links.ris)
+        sigma, u, vh = dominant_triplet(torch.stack([links.ris[k] for k in keys], 1).flatten(0, 1))
+        rows, cols = [k[0] for k in keys], [k[1] for k in keys]
+        g.log_ris[:, rows, cols] = sigma.square().log().view(B, -1)
+        g.u_ris[:, rows, cols] = u.view(B, len(keys), N)
+        g.v_ris[:, rows, cols] = vh.view(B, len(keys), N)
+    return g
 
 
 def _mlp(i: int, o: int) -> nn.Sequential:
@@ -168,7 +159,7 @@ class RouteFeatures:
         links = problem.network
         B, K, R = problem.batch_size, problem.num_users, links.num_ris
         with torch.no_grad():
-            g = _Gains(links, B, K, problem.w.dtype, problem.w.device)
+            g = _gains(links, B, K, problem.w.dtype, problem.w.device)
             real = g.log_bs.dtype
             direct = problem.w.abs().square().sum(-1).to(real).clamp_min(1e-30).log()  # [B, K]
             one = g.log_bs.unsqueeze(1) + g.log_users  # [B, K, R]

@@ -8,7 +8,8 @@ import dataclasses
 import pytest
 import torch
 
-from ris_thz.agents.router import RouterConfig, RouterPolicy, _Gains, as_router_config, dominant_triplet, router_sum_rate
+from ris_thz.agents.router import (RouterConfig, RouterPolicy, _gains, as_router_config, dominant_triplet,
+                                   router_sum_rate)
 from ris_thz.beamforming.base import Problem
 from ris_thz.beamforming.routing import LinkGains
 from ris_thz.channel.network import NetworkLinks
@@ -134,7 +135,7 @@ def test_power_iteration_triplets_equal_the_svd_on_rank_one_links():
 
 def test_router_gains_match_the_routing_solvers_gains():
     p = random_links(N=5)
-    mine = _Gains(p.network, 2, 3, p.w.dtype, p.w.device)
+    mine = _gains(p.network, 2, 3, p.w.dtype, p.w.device)
     ref = LinkGains(p.network, 2, 3, p.w.dtype, p.w.device)
     for key in ("log_bs", "log_users"):
         assert torch.allclose(getattr(mine, key), getattr(ref, key), atol=1e-9)
