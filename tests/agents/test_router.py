@@ -112,7 +112,8 @@ def test_runs_at_any_number_of_users_and_riss():
         B, N, M = 2, 6, 4
         links = NetworkLinks(bs={r: cn(gen, B, N, M) for r in range(R)},
                              ris={(r, s): cn(gen, B, N, N, scale=0.05) for r in range(R) for s in range(R) if r != s},
-                             users={r: cn(gen, B, K, N) for r in range(R)}, user_sees=torch.ones(B, K, R, dtype=torch.bool),
+                             users={r: cn(gen, B, K, N) for r in range(R)},
+                             user_sees=torch.ones(B, K, R, dtype=torch.bool),
                              direct_visible=torch.ones(B, K, dtype=torch.bool),
                              user_positions=torch.zeros(B, K, 3, dtype=torch.float64), ris_elements=[N] * R,
                              max_bounces=2, centres=torch.zeros(R, 3), normals=torch.zeros(R, 3))
@@ -169,9 +170,9 @@ def test_gradient_of_the_objective_matches_finite_differences():
             assert abs(float(grad.view(-1)[idx]) - float(fd)) <= 1e-5 * max(1.0, abs(float(fd))), (param.shape, idx)
 
 
-@pytest.mark.parametrize("change, key", [({"hidden": 0}, "network.hidden"), ({"ascent_steps": -1}, "network.ascent_steps"),
-                                         ({"ascent_step": 0.0}, "network.ascent_step"), ({"cophase": 1}, "network.cophase"),
-                                         ({"bogus": 1}, "network")])
+@pytest.mark.parametrize("change, key", [
+    ({"hidden": 0}, "network.hidden"), ({"ascent_steps": -1}, "network.ascent_steps"),
+    ({"ascent_step": 0.0}, "network.ascent_step"), ({"cophase": 1}, "network.cophase"), ({"bogus": 1}, "network")])
 def test_config_errors_name_the_key(change, key):
     with pytest.raises(ValueError, match=rf"^{key}"):
         as_router_config({**dataclasses.asdict(SMALL), **change})
