@@ -47,7 +47,8 @@ def network_defaults(cfg: DictConfig) -> DictConfig:
     ``network=router`` in place of the agent preset's chain network (``gnn``) unless ``network=`` was typed;
     ``eval_schemes`` the network's solvers unless typed. Refused (ValueError naming the key): another agent,
     ``network=`` a chain network (or ``network.<key>`` overrides without ``network=router``), ``mode=online``,
-    ``users_range``, ``distance_range``; and ``network=router`` on a chain scenario. Returns ``cfg`` (changed in place) for a network, else ``cfg`` unchanged."""
+    ``users_range``, ``distance_range``; and ``network=router`` on a chain scenario. Returns ``cfg`` (changed in
+    place) for a network, else ``cfg`` unchanged."""
     kind = str(OmegaConf.select(cfg, "network.kind", default="") or "")
     if not is_network(cfg):
         if kind == "router":
