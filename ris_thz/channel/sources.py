@@ -35,7 +35,8 @@ FILE_FIELDS = {"name", "kind", "path", "channel_set", "num_hops", "users", "ante
 RAYTRACE_GEOMETRY_FIELDS = {"ris_rows", "frequency_hz", "noise_psd_dbm_hz", "noise_figure_db", "distance_m",
                             "element_spacing_wl", "bs_spacing_wavelengths", "placement", "disk_diameter_m",
                             "layout_seed", "ris_offset_m", "ends_offset_m", "ris_facing", "ris_tilt_deg",
-                            "user_spread_m", "user_layout", "cell_min_m", "cell_max_m", "absorption"}
+                            "user_spread_m", "user_layout", "cell_min_m", "cell_max_m", "absorption",
+                            "element_model", "cos_q_exponent"}
 RAYTRACE_FIELDS = FILE_FIELDS | RAYTRACE_GEOMETRY_FIELDS | {"raytrace"}
 # the fields a trace depends on (its cache key): not P_t, the hardware, the split or the name
 TRACE_KEY_FIELDS = sorted(RAYTRACE_FIELDS - RIS_HARDWARE_FIELDS - {"name", "path", "channel_set", "tx_power_w"})
@@ -79,6 +80,11 @@ def _validate_raytrace(cfg) -> None:
                "a non-empty list of [x, y, z] finite positions (m)", rt.user_positions_m)
         _check("raytrace.user_positions_m", len(rows) % int(cfg.users) == 0,
                f"a multiple of users = {cfg.users} positions (realisation b serves rows b K .. b K + K - 1)", len(rows))
+    if rt.ris_centres_m is not None:
+        rows = [list(p) for p in rt.ris_centres_m]
+        _check("raytrace.ris_centres_m", len(rows) == int(cfg.num_hops) and all(
+            len(p) == 3 and all(math.isfinite(float(x)) for x in p) for p in rows),
+            f"num_hops = {cfg.num_hops} finite [x, y, z] RIS centres (m, layout coordinates)", rt.ris_centres_m)
     _check("raytrace.drops", int(rt.drops) >= 1, "an integer >= 1", rt.drops)
     _check("raytrace.max_depth", int(rt.max_depth) >= 0, "an integer >= 0", rt.max_depth)
     _check("raytrace.samples_per_src", int(rt.samples_per_src) >= 1, "an integer >= 1", rt.samples_per_src)

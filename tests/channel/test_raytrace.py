@@ -50,8 +50,11 @@ def _agreement(traced: torch.Tensor, model: torch.Tensor) -> tuple[float, float]
     return float(gain), float(phase)
 
 
-def test_free_space_trace_is_the_projects_los_channel(rt, tmp_path):
-    cfg = _cfg(tmp_path)
+@pytest.mark.parametrize("element_model", ["isotropic", "aperture"])
+def test_free_space_trace_is_the_projects_los_channel(rt, tmp_path, element_model):
+    """aperture: every traced path weighted by sqrt(G_t G_r), G = 4 pi A cos theta / lambda^2 at the path's own
+    departure / arrival angle, is the project's aperture LoS channel (17 dBi per RIS side at broadside)."""
+    cfg = dataclasses.replace(_cfg(tmp_path), element_model=element_model)
     cfg.channel_set.heldout_fraction = 1.0
     traced = sample_channels(cfg, 3, split="heldout")
     # the same drops: pure LoS draws nothing before the users, so the twin's generator gives the same positions
@@ -60,7 +63,7 @@ def test_free_space_trace_is_the_projects_los_channel(rt, tmp_path):
     for name, a, b in [*((f"H_{i + 1}", traced.H[i], model.H[i]) for i in range(2)), ("g", traced.g, model.g),
                        ("w", traced.w, model.w)]:
         report[name] = _agreement(a, b)
-    print("free-space agreement (max dB, max rad):", report)
+    print(f"free-space agreement, {element_model} (max dB, max rad):", report)
     for name, (gain_db, phase_rad) in report.items():
         assert gain_db < GAIN_TOL_DB and phase_rad < PHASE_TOL_RAD, (name, gain_db, phase_rad)
 
@@ -128,6 +131,32 @@ def test_a_trace_is_cached_and_keyed_by_config(rt, tmp_path, monkeypatch):
 
 
 # ---- without the ray tracer --------------------------------------------------------------------------------
+def test_explicit_ris_centres_replace_the_placement_and_face_the_users(tmp_path):
+    from ris_thz.channel.geometry import scenario_layout
+    from ris_thz.channel.raytrace.trace import device_positions
+
+    base = _cfg(tmp_path)
+    layout = scenario_layout(dataclasses.replace(base, kind="geometric", path=None))
+    same = dataclasses.replace(base, raytrace=dataclasses.replace(base.raytrace,
+                                                                  ris_centres_m=layout.ris_centres.tolist()))
+    a, b = device_positions(base), device_positions(same)
+    assert all(torch.equal(a[k], b[k]) for k in a)  # the placement's own centres: the same devices
+    users = [[10.0, 8.0, 0.0], [12.0, 8.0, 0.0]]
+    moved = dataclasses.replace(base, raytrace=dataclasses.replace(
+        base.raytrace, ris_centres_m=[[3.0, 4.0, 0.0], [10.0, -1.0, 0.0]], user_positions_m=users))
+    pos = device_positions(moved)
+    centre = pos["ris_positions_m_2"].mean(0)
+    assert torch.allclose(centre, torch.tensor([10.0, -1.0, 0.0], dtype=torch.float64), atol=1e-12)
+    # RIS 2 faces by the bisector of RIS 1 and the users' mean position [11, 8, 0] (ris_facing=bisector)
+    to_prev = torch.tensor([-7.0, 5.0, 0.0], dtype=torch.float64)
+    to_next = torch.tensor([1.0, 9.0, 0.0], dtype=torch.float64)
+    bisector = to_prev / to_prev.norm() + to_next / to_next.norm()
+    assert torch.allclose(pos["ris_normals"][1], bisector / bisector.norm(), atol=1e-12)
+    with pytest.raises(ValueError, match=r"^raytrace.ris_centres_m: must be num_hops = 2 "):
+        validate_scenario(dataclasses.replace(base, raytrace=dataclasses.replace(base.raytrace,
+                                                                                 ris_centres_m=[[1.0, 0.0, 0.0]])))
+
+
 def test_raytrace_config_errors_name_the_key(tmp_path):
     ok = _cfg(tmp_path)
     validate_scenario(ok)

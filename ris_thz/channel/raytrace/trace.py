@@ -5,15 +5,21 @@ traced between point antennas (isotropic, vertically polarised, one per BS anten
 BS -> RIS 1 (the elements as receivers), RIS i -> RIS i+1, RIS I -> users (elements as transmitters) and the
 direct BS -> users link. The traced entry of element pair (r, t) is
 
-    h_rt = sum_p a_p e^{-j 2 pi d_p / lambda} e^{-kappa d_p / 2},      d_p = c tau_p
+    h_rt = sum_p a_p sqrt(G_t(cos theta_t,p) G_r(cos theta_r,p)) e^{-j 2 pi d_p / lambda} e^{-kappa d_p / 2},
+    d_p = c tau_p
 
 with Sionna's path coefficients a_p (free-space spreading lambda / (4 pi d), the interactions' Fresnel
 coefficients, the antenna patterns; no carrier phase) and delays tau_p; the carrier phase is
 :func:`ris_thz.channel.carrier_phase` of the unfolded length (eq. modelthz1) and the molecular absorption
 :func:`ris_thz.channel.absorption_loss` of it (eq. modelthz3: Sionna models no atmosphere). The cascade of
 ``system.cascaded_channel`` then makes the RIS path. Elements are points: the RIS panels are not scene
-objects (they neither block nor scatter), and their element pattern is isotropic (``element_model=isotropic``,
-the paper's per-hop Friis).
+objects (they neither block nor scatter). G_t, G_r are the RIS element gains of ``scenario.element_model``
+(:func:`ris_thz.channel.element_gain`, 1 at a BS antenna or a user) at the cosine between the element normal and
+the path's own direction of departure / arrival: ``isotropic`` (the default, the paper's per-hop Friis) is 1;
+``aperture`` is the physical-aperture element G = 4 pi A cos theta / lambda^2, A = (s lambda)^2 (17.0 dBi at
+broadside for s = 2 lambda; 0 behind the panel), applied path by path as the project's own model applies it to
+its LoS ray (:func:`ris_thz.channel.fading.link_amplitude`), so a free-space trace reproduces
+``sample_channels`` with the same element model.
 
 Materials at THz: Sionna RT 2.2 evaluates the ITU-R P.2040-4 fits, whose frequency ranges reach into the THz
 band for concrete, brick, wood, marble, plasterboard, plywood (110-330 GHz), glass, ceiling board, floorboard
@@ -40,9 +46,10 @@ from ..config import ScenarioConfig
 from ..constants import SPEED_OF_LIGHT
 from ..container import Channels
 from ..fading import carrier_phase
-from ..geometry import draw_user_positions, scenario_layout
+from ..geometry import Layout, draw_user_positions, scenario_layout
+from ..geometry import _facing as ris_facing_normals
 from ..io import save_channel_set
-from ..pathloss import absorption_loss
+from ..pathloss import absorption_loss, element_gain
 from ..random import make_generator
 from ..scenario import absorption_coefficient, scenario_noise_power_w
 
@@ -141,11 +148,30 @@ def _scalar(value) -> float:
     return float(np.asarray(value).reshape(-1)[0])
 
 
-def traced_paths(rt, scene, tx_points: np.ndarray, rx_points: np.ndarray, cfg: ScenarioConfig
-                 ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+def traced_paths(rt, scene, tx_points: np.ndarray, rx_points: np.ndarray, cfg: ScenarioConfig, *,
+                 directions: bool = False):
     """Sionna's paths from every point of ``tx_points`` [T, 3] to every point of ``rx_points`` [R, 3] (scene
     coordinates, m): (a [R, T, P] complex128 path coefficients without the carrier phase, tau [R, T, P] delays
-    in s, valid [R, T, P] bool)."""
+    in s, valid [R, T, P] bool); with ``directions`` also (k_t, k_r) [R, T, P, 3] float64 unit vectors: the
+    direction of departure at the transmitter and the direction of arrival at the receiver (pointing from the
+    receiver back along the arriving ray), u(theta, phi) = (sin theta cos phi, sin theta sin phi, cos theta) of
+    Sionna's zenith / azimuth angles."""
+    paths = solve_paths(rt, scene, tx_points, rx_points, cfg)
+    shape = (len(rx_points), len(tx_points), -1)
+    a_re, a_im = (np.asarray(part, dtype=np.float64) for part in paths.a)  # [R, 1, T, 1, P]
+    a = torch.from_numpy(a_re + 1j * a_im).reshape(shape)
+    tau = torch.from_numpy(np.asarray(paths.tau, dtype=np.float64)).reshape(a.shape)  # [R, T, P]
+    valid = torch.from_numpy(np.asarray(paths.valid).astype(bool)).reshape(a.shape)
+    if not directions:
+        return a, tau, valid
+    k_t, k_r = (unit_direction(np.asarray(theta, dtype=np.float64), np.asarray(phi, dtype=np.float64)).reshape(
+        *a.shape, 3) for theta, phi in ((paths.theta_t, paths.phi_t), (paths.theta_r, paths.phi_r)))
+    return a, tau, valid, k_t, k_r
+
+
+def solve_paths(rt, scene, tx_points: np.ndarray, rx_points: np.ndarray, cfg: ScenarioConfig):
+    """Sionna's ``Paths`` between single isotropic V-polarised antennas at ``tx_points`` [T, 3] and
+    ``rx_points`` [R, 3] (scene coordinates, m), with the tracer options of ``cfg.raytrace``."""
     import mitsuba as mi
 
     rtc = cfg.raytrace
@@ -158,28 +184,51 @@ def traced_paths(rt, scene, tx_points: np.ndarray, rx_points: np.ndarray, cfg: S
         scene.add(rt.Transmitter(name=f"tx{j:06d}", position=mi.Point3f(*map(float, p))))
     for r, p in enumerate(rx_points):
         scene.add(rt.Receiver(name=f"rx{r:06d}", position=mi.Point3f(*map(float, p))))
-    paths = rt.PathSolver()(scene=scene, max_depth=int(rtc.max_depth), samples_per_src=int(rtc.samples_per_src),
-                            max_num_paths_per_src=max(1000, int(rtc.samples_per_src)), synthetic_array=True,
-                            los=bool(rtc.los), specular_reflection=bool(rtc.specular_reflection),
-                            diffuse_reflection=bool(rtc.diffuse_reflection), refraction=bool(rtc.refraction),
-                            seed=int(rtc.seed))
-    shape = (len(rx_points), len(tx_points), -1)
-    a_re, a_im = (np.asarray(part, dtype=np.float64) for part in paths.a)  # [R, 1, T, 1, P]
-    a = torch.from_numpy(a_re + 1j * a_im).reshape(shape)
-    tau = torch.from_numpy(np.asarray(paths.tau, dtype=np.float64)).reshape(a.shape)  # [R, T, P]
-    valid = torch.from_numpy(np.asarray(paths.valid).astype(bool)).reshape(a.shape)
-    return a, tau, valid
+    return rt.PathSolver()(scene=scene, max_depth=int(rtc.max_depth), samples_per_src=int(rtc.samples_per_src),
+                           max_num_paths_per_src=max(1000, int(rtc.samples_per_src)), synthetic_array=True,
+                           los=bool(rtc.los), specular_reflection=bool(rtc.specular_reflection),
+                           diffuse_reflection=bool(rtc.diffuse_reflection), refraction=bool(rtc.refraction),
+                           seed=int(rtc.seed))
 
 
-def trace_link(rt, scene, tx_points: np.ndarray, rx_points: np.ndarray, cfg: ScenarioConfig, kappa_per_m: float
+def unit_direction(theta: np.ndarray, phi: np.ndarray) -> torch.Tensor:
+    """Unit vectors [..., 3] (float64) of zenith angles ``theta`` and azimuths ``phi`` (rad)."""
+    theta, phi = torch.from_numpy(theta), torch.from_numpy(phi)
+    return torch.stack([theta.sin() * phi.cos(), theta.sin() * phi.sin(), theta.cos()], dim=-1)
+
+
+def path_element_gain(cfg: ScenarioConfig, k_t: torch.Tensor, k_r: torch.Tensor, tx_normal: torch.Tensor | None,
+                      rx_normal: torch.Tensor | None) -> torch.Tensor:
+    r"""Amplitude weight :math:`\sqrt{G_{tx}(\cos\theta_t) G_{rx}(\cos\theta_r)}` [R, T, P] of every traced
+    path: the RIS element gains of :func:`ris_thz.channel.element_gain` (``scenario.element_model``; e.g.
+    ``aperture``: :math:`G = 4 \pi A \cos\theta / \lambda^2`, :math:`A = (s \lambda)^2`, 0 behind the panel)
+    at the cosine between the element normal and the path's direction of departure (``k_t``) / arrival (``k_r``,
+    towards where the ray comes from), as :func:`ris_thz.channel.fading.link_amplitude` weights the LoS ray of
+    the project's own model; 1 at an end without a normal (a BS antenna, a user)."""
+    gain = torch.ones(k_t.shape[:-1], dtype=torch.float64)
+    for k, normal, side in ((k_t, tx_normal, "tx"), (k_r, rx_normal, "rx")):
+        if normal is not None:
+            cos = (k * normal.to(torch.float64)).sum(-1)
+            gain = gain * element_gain(cfg.element_model, cos, side=side, spacing_wl=float(cfg.element_spacing_wl),
+                                       cos_q_exponent=float(cfg.cos_q_exponent))
+    return gain.sqrt()
+
+
+def trace_link(rt, scene, tx_points: np.ndarray, rx_points: np.ndarray, cfg: ScenarioConfig, kappa_per_m: float,
+               tx_normal: torch.Tensor | None = None, rx_normal: torch.Tensor | None = None
                ) -> tuple[torch.Tensor, dict]:
     """The traced channel [R, T] (complex128) from every point of ``tx_points`` [T, 3] to every point of
-    ``rx_points`` [R, 3] (scene coordinates, m): h_rt = sum_p a_p e^{-j 2 pi d_p / lambda} e^{-kappa d_p / 2}
-    (module docstring), and path statistics."""
-    a, tau, valid = traced_paths(rt, scene, tx_points, rx_points, cfg)
+    ``rx_points`` [R, 3] (scene coordinates, m): h_rt = sum_p a_p sqrt(G_tx G_rx) e^{-j 2 pi d_p / lambda}
+    e^{-kappa d_p / 2} (module docstring; the element gains of :func:`path_element_gain` when the ends are RIS
+    elements with these normals and ``element_model`` is not isotropic), and path statistics."""
+    weighted = cfg.element_model != "isotropic" and (tx_normal is not None or rx_normal is not None)
+    traced = traced_paths(rt, scene, tx_points, rx_points, cfg, directions=weighted)
+    a, tau, valid = traced[:3]
     length = (tau * SPEED_OF_LIGHT).clamp_min(0.0)
     wavelength = SPEED_OF_LIGHT / float(cfg.frequency_hz)
     per_path = a * carrier_phase(length, wavelength, torch.complex128) * absorption_loss(kappa_per_m, length)
+    if weighted:
+        per_path = per_path * path_element_gain(cfg, traced[3], traced[4], tx_normal, rx_normal)
     h = torch.where(valid, per_path, torch.zeros((), dtype=per_path.dtype)).sum(-1)
     counts = valid.sum(-1)
     stats = {"paths_max": int(counts.max()), "paths_mean": float(counts.double().mean()),
@@ -187,12 +236,26 @@ def trace_link(rt, scene, tx_points: np.ndarray, rx_points: np.ndarray, cfg: Sce
     return h, stats
 
 
+def placed_layout(cfg: ScenarioConfig, layout: Layout) -> Layout:
+    """``layout`` with the RIS centres of ``raytrace.ris_centres_m`` (layout coordinates, m) when given, each
+    facing by ``scenario.ris_facing`` along the chain BS -> RIS 1 -> ... -> RIS I -> the users' mean position
+    (``raytrace.user_positions_m``; else the layout's user centre)."""
+    rtc = cfg.raytrace
+    if rtc.ris_centres_m is None:
+        return layout
+    centres = torch.tensor(rtc.ris_centres_m, dtype=torch.float64).reshape(-1, 3)
+    target = layout.user_centre if rtc.user_positions_m is None else torch.tensor(
+        rtc.user_positions_m, dtype=torch.float64).reshape(-1, 3).mean(0)
+    normals = ris_facing_normals(centres, layout.bs_position, target, cfg.ris_facing)
+    return dataclasses.replace(layout, ris_centres=centres, ris_normals=normals)
+
+
 def device_positions(cfg: ScenarioConfig) -> dict[str, torch.Tensor]:
     """Layout coordinates (m, float64) of the BS antennas [M, 3], each RIS's elements [N_i, 3], the RIS normals
     [I, 3] and the users [B, K, 3] (``raytrace.user_positions_m`` in rows of K, else ``drops`` drops of the
     scenario's user layout from ``drop_seed``)."""
     geometric = dataclasses.replace(cfg, kind="geometric", path=None)
-    layout = scenario_layout(geometric)
+    layout = placed_layout(cfg, scenario_layout(geometric))
     out = {"bs_positions_m": layout.bs_elements(int(cfg.antennas)), "ris_normals": layout.ris_normals}
     for i in range(int(cfg.num_hops)):
         out[f"ris_positions_m_{i + 1}"] = layout.ris_elements(i)
@@ -226,14 +289,16 @@ def trace_scenario(cfg: ScenarioConfig, path: str | Path, key: str) -> Path:
     def scene_points(x: torch.Tensor) -> np.ndarray:
         return (x.reshape(-1, 3) + origin).numpy()
 
+    normals = [None] + list(positions["ris_normals"])  # node i of the chain (the BS has none)
     stats = {}
     H = []
     for i in range(I):
-        h, stats[f"H_{i + 1}"] = trace_link(rt, scene, scene_points(chain[i]), scene_points(chain[i + 1]), cfg, kappa)
+        h, stats[f"H_{i + 1}"] = trace_link(rt, scene, scene_points(chain[i]), scene_points(chain[i + 1]), cfg, kappa,
+                                            normals[i], normals[i + 1])
         H.append(h[None])
     g = None
     if I:
-        h, stats["g"] = trace_link(rt, scene, scene_points(chain[-1]), scene_points(users), cfg, kappa)
+        h, stats["g"] = trace_link(rt, scene, scene_points(chain[-1]), scene_points(users), cfg, kappa, normals[-1])
         g = h.reshape(B, K, -1)
     h, stats["w"] = trace_link(rt, scene, scene_points(chain[0]), scene_points(users), cfg, kappa)
     w = h.reshape(B, K, M)
@@ -247,7 +312,9 @@ def trace_scenario(cfg: ScenarioConfig, path: str | Path, key: str) -> Path:
         "materials_mode": cfg.raytrace.materials, "materials": materials,
         "material_note": "ITU-R P.2040-4 fits as Sionna RT evaluates them; in_range false: evaluated at the edge "
                          "of the material's specified ranges (itu_clamped), an extrapolation to this frequency",
-        "elements": "isotropic V-polarised point antennas (element_model=isotropic); RIS panels are not scene objects",
+        "elements": ("V-polarised point antennas; RIS elements weighted per path by element_model="
+                     f"{cfg.element_model} at the path's departure / arrival angle (isotropic: 1); RIS panels are "
+                     "not scene objects"),
         "absorption": {"kappa_per_m": kappa, "model": cfg.absorption.model,
                        "applied": "exp(-kappa d / 2) on every path's unfolded length"},
         "paths": stats, "trace_seconds": seconds,
