@@ -29,7 +29,7 @@ from omegaconf import MISSING
 
 from ..config import TrainConfig
 
-KINDS = ("distance", "steps", "cdf", "wideband")  # wideband: ris_thz.experiments.wideband
+KINDS = ("distance", "steps", "cdf", "wideband", "raytraced")  # wideband, raytraced: ris_thz.experiments.<kind>
 SCALES = ("smoke", "quick", "paper")
 
 
@@ -93,6 +93,7 @@ class FigureConfig:
     # kind=wideband only: bandwidths_ghz, subcarriers, distances, ref_distance, ref_bandwidth_ghz,
     # ris_elements, wideband_iters, wmmse_iters, extra_starts (ris_thz.experiments.wideband.DEFAULTS)
     wideband: dict[str, Any] = field(default_factory=dict)
+    raytraced: dict[str, Any] = field(default_factory=dict)  # kind=raytraced only: start_m, stop_m, positions (ris_thz.experiments.raytraced.DEFAULTS)
 
 
 @dataclass

@@ -290,7 +290,15 @@ def plot_wideband(meta: dict, rows: list[dict], path: Path) -> Path:
     return plot_wideband_figure(meta, rows, path)
 
 
-PLOTTERS = {"distance": plot_distance, "steps": plot_steps, "cdf": plot_cdf, "wideband": plot_wideband}
+def plot_raytraced(meta: dict, rows: list[dict], path: Path) -> Path:
+    """``kind: raytraced``: :func:`ris_thz.experiments.raytraced.plot_raytraced_figure`."""
+    from .raytraced import plot_raytraced_figure
+
+    return plot_raytraced_figure(meta, rows, path)
+
+
+PLOTTERS = {"distance": plot_distance, "steps": plot_steps, "cdf": plot_cdf, "wideband": plot_wideband,
+            "raytraced": plot_raytraced}
 
 
 def plot_figure(fig_dir: Path) -> Path:

@@ -45,8 +45,10 @@ from ..config import CONF_DIR, TrainConfig, agent_env_keys, resolve_device
 from ..evaluation import heldout_channels, heldout_seed, run_schemes, scheme_rows
 from ..rundir import atomic_path, write_json_atomic, write_text_atomic
 from .config import KINDS
+from .raytraced import CSV_FIELDS as RAYTRACED_FIELDS
 
-CSV_NAMES = {"distance": "results.csv", "steps": "curves.csv", "cdf": "samples.csv", "wideband": "wideband.csv"}
+CSV_NAMES = {"distance": "results.csv", "steps": "curves.csv", "cdf": "samples.csv", "wideband": "wideband.csv",
+             "raytraced": "raytraced.csv"}
 CSV_FIELDS = {
     "distance": ["panel", "curve", "method", "distance_m", "channel", "sum_rate", "throughput_gbps",
                  "solve_time_ms"],
@@ -54,6 +56,7 @@ CSV_FIELDS = {
     "cdf": ["panel", "curve", "seed", "step", "average_reward"],
     "wideband": ["panel", "curve", "method", "sweep", "bandwidth_ghz", "ris_elements", "distance_m", "channel",
                  "sum_rate", "throughput_gbps", "solve_time_ms"],  # = ris_thz.experiments.wideband.CSV_FIELDS
+    "raytraced": RAYTRACED_FIELDS,
 }
 TRAIN_KEYS = tuple(f.name for f in dataclasses.fields(TrainConfig))  # what a DRL run keeps of a figure config
 
@@ -361,6 +364,8 @@ def count_units(fig) -> int:
         from .wideband import count_units as wideband_units
 
         return wideband_units(fig, tasks(fig))
+    if fig.kind == "raytraced":
+        return len(tasks(fig))
     n = 0
     for _, _, curve in tasks(fig):
         if fig.kind == "distance":
@@ -442,6 +447,10 @@ def run_figure(name: str, scale: str, out_root: Path, cli_overrides: list[str] =
     with tqdm(total=count_units(fig), desc=name, disable=not progress, dynamic_ncols=True) as bar:
         if fig.kind == "distance":
             rows = run_distance(plan, out, bar)
+        elif fig.kind == "raytraced":
+            from .raytraced import run_raytraced
+
+            rows = run_raytraced(plan, out, bar, compose=compose, save_point_config=save_point_config)
         else:
             rows = run_training_curves(plan, out, bar) if fig.kind != "wideband" else run_wideband_figure(
                 base, cfg, out, bar, pbase)
@@ -452,7 +461,7 @@ def run_figure(name: str, scale: str, out_root: Path, cli_overrides: list[str] =
         cfg._overrides_ = base
     meta = figure_meta(cfg, wall, pbase)
     write_json_atomic(out / "figure.json", meta)
-    if cfg.scenario_plots:
+    if cfg.scenario_plots and fig.kind != "raytraced":  # raytraced: its own top view of the scene
         plot_scenarios(base, cfg, out)
     return out
 

@@ -14,17 +14,27 @@ from ..config import CONF_DIR
 from .config import SCALES
 
 
+# figures that need an optional extra: run only when named in `only=` (never by the default `make figures`), and
+# refused there in one line when the extra is missing
+EXTRA_FIGURES = {"fig_raytraced": "raytrace"}
+
+
 def known_figures() -> list[str]:
     return sorted(p.stem for p in (Path(CONF_DIR) / "experiment").glob("fig_*.yaml"))
 
 
 def select(only: list[str]) -> list[str]:
-    """The figures to run, in a fixed order; unknown names -> ValueError listing the known ones."""
+    """The figures to run, in a fixed order; unknown names -> ValueError listing the known ones. An empty
+    ``only`` is every figure but :data:`EXTRA_FIGURES`; a named one of those needs its extra installed."""
     known = known_figures()
     unknown = [n for n in only if n not in known]
     if unknown:
         raise ValueError(f"only: unknown figure(s) {unknown}; known figures: {known}")
-    return [n for n in known if not only or n in only]
+    if "fig_raytraced" in only:
+        from .raytraced import require_ray_tracer
+
+        require_ray_tracer()
+    return [n for n in known if n in only or (not only and n not in EXTRA_FIGURES)]
 
 
 def figure_dirs(root: Path) -> list[Path]:

@@ -327,3 +327,40 @@ def trace_scenario(cfg: ScenarioConfig, path: str | Path, key: str) -> Path:
     save_channel_set(path, channels, carrier_hz=float(cfg.frequency_hz), bandwidth_hz=float(cfg.bandwidth_hz),
                      provenance=provenance, positions=scene_positions, shared_hops=True)
     return Path(path)
+
+
+# ---- what a top view of a trace draws (fig_raytraced) ------------------------------------------------------
+def scene_footprints(scene) -> list[dict]:
+    """Top-view footprint of every object of ``scene`` that stands up (height > 0.1 m: buildings, not the
+    floor): its name, material and the x / y bounds (m) and height of its mesh's vertices (a box's exact
+    footprint; a bounding box for any other shape)."""
+    out = []
+    for name, obj in sorted(scene.objects.items()):
+        v = np.asarray(obj.mi_mesh.vertex_positions_buffer(), dtype=np.float64).reshape(-1, 3)
+        lo, hi = v.min(0), v.max(0)
+        if hi[2] - lo[2] > 0.1:
+            out.append({"object": name, "material": getattr(obj.radio_material, "name", ""), "x_min": lo[0],
+                        "x_max": hi[0], "y_min": lo[1], "y_max": hi[1], "height_m": hi[2] - lo[2]})
+    return out
+
+
+def path_polylines(rt, scene, tx_point: np.ndarray, rx_points: np.ndarray, cfg: ScenarioConfig) -> list[dict]:
+    """The traced paths from one point ``tx_point`` [3] to every point of ``rx_points`` [R, 3] (scene
+    coordinates, m) as polylines: per valid path ``{"rx": r, "path": p, "los": no interaction, "gain_db":
+    20 log10 |a_p|, "vertices": [[x, y, z], ...] from the transmitter over every interaction to the receiver]``."""
+    paths = solve_paths(rt, scene, np.asarray(tx_point, dtype=np.float64).reshape(1, 3), rx_points, cfg)
+    R = len(rx_points)
+    a_re, a_im = (np.asarray(part, dtype=np.float64).reshape(R, -1) for part in paths.a)
+    valid = np.asarray(paths.valid).astype(bool).reshape(R, -1)
+    depth = int(cfg.raytrace.max_depth)
+    if depth:
+        vertices = np.asarray(paths.vertices, dtype=np.float64).reshape(depth, R, -1, 3)
+        kinds = np.asarray(paths.interactions).reshape(depth, R, -1)
+    out = []
+    for r in range(R):
+        for p in np.flatnonzero(valid[r]):
+            hops = [vertices[d, r, p].tolist() for d in range(depth) if kinds[d, r, p] != 0] if depth else []
+            out.append({"rx": r, "path": int(p), "los": not hops,
+                        "gain_db": float(10 * np.log10(a_re[r, p] ** 2 + a_im[r, p] ** 2 + 1e-300)),
+                        "vertices": [list(map(float, tx_point))] + hops + [list(map(float, rx_points[r]))]})
+    return out
