@@ -31,7 +31,7 @@ install-raytrace: $(VENV)/.installed  ## add the ray tracer: sionna-rt (extra ra
 	  || { echo "install-raytrace: apt-get install libllvm19 failed (root and a Debian / Ubuntu package source with LLVM 19 needed)" >&2; exit 1; }; fi
 
 test-raytrace: $(VENV)/.installed  ## the ray-tracing tests only (they skip without the raytrace extra)
-	WANDB_MODE=disabled $(PY) -m pytest tests/channel/test_raytrace.py
+	WANDB_MODE=disabled $(PY) -m pytest tests/channel/test_raytrace.py tests/experiments/test_raytraced.py
 
 TEST_JOBS ?= auto  # pytest-xdist workers (auto = one per core); TEST_JOBS=0 runs every test in one process
 test: $(VENV)/.installed  ## run the test suite (wandb disabled), one worker per core, a test file per worker

@@ -38,6 +38,7 @@ SCENE_FIELDS = ["object", "material", "x_min", "x_max", "y_min", "y_max", "heigh
 DEVICE_FIELDS = ["panel", "curve", "device", "index", "x_m", "y_m", "z_m"]
 PATH_FIELDS = ["panel", "curve", "link", "rx", "path", "los", "gain_db", "vertex", "x_m", "y_m", "z_m"]
 DEFAULTS = {"start_m": [22.0, 0.0, 0.0], "stop_m": [22.0, 38.0, 0.0], "positions": 20}
+TOP_VIEW_VERSION = 2  # of the cached top view (scene.csv / devices / paths of one trace); a change recomputes it
 NO_RIS = "zf_no_ris"  # the no-RIS curve's scheme: it reads the direct link only
 
 
@@ -128,7 +129,7 @@ def top_view(sc) -> dict:
     cache = raytrace_path(sc).with_suffix(".top_view.json")
     if cache.is_file():
         held = json.loads(cache.read_text())
-        if held.get("key") == key:
+        if held.get("key") == key and held.get("version") == TOP_VIEW_VERSION:
             return held
     positions = cached_channel_set(raytrace_path(sc)).positions
     I = int(sc.num_hops)
@@ -148,7 +149,7 @@ def top_view(sc) -> dict:
     if I:
         links[f"ris_{I}-user"] = path_polylines(rt, scene, centres[-1].numpy(), users.numpy(), sc)
     los = [any(p["los"] for p in links["bs-user"] if p["rx"] == b) for b in range(len(users))]
-    held = {"key": key, "devices": devices, "links": links, "los": los, "scene": scene_footprints(scene)}
+    held = {"key": key, "version": TOP_VIEW_VERSION, "devices": devices, "links": links, "los": los, "scene": scene_footprints(rt, sc)}
     write_text_atomic(cache, json.dumps(held))
     return held
 

@@ -330,16 +330,21 @@ def trace_scenario(cfg: ScenarioConfig, path: str | Path, key: str) -> Path:
 
 
 # ---- what a top view of a trace draws (fig_raytraced) ------------------------------------------------------
-def scene_footprints(scene) -> list[dict]:
-    """Top-view footprint of every object of ``scene`` that stands up (height > 0.1 m: buildings, not the
-    floor): its name, material and the x / y bounds (m) and height of its mesh's vertices (a box's exact
-    footprint; a bounding box for any other shape)."""
+def scene_footprints(rt, cfg: ScenarioConfig) -> list[dict]:
+    """Top-view footprint of every object of ``cfg.raytrace.scene`` that stands up (height > 0.1 m: buildings,
+    not the floor): its name, material and the x / y bounds (m) and height of its mesh's vertices (a box's exact
+    footprint; a bounding box for any other shape). The scene is loaded without merging its shapes (the traced
+    scene merges the objects of one material, whose joint bounds would cover the streets between them)."""
+    name = cfg.raytrace.scene
+    if name == "free_space":
+        return []
+    scene = rt.load_scene(name if name.endswith(".xml") else getattr(rt.scene, name), merge_shapes=False)
     out = []
-    for name, obj in sorted(scene.objects.items()):
+    for key, obj in sorted(scene.objects.items()):
         v = np.asarray(obj.mi_mesh.vertex_positions_buffer(), dtype=np.float64).reshape(-1, 3)
         lo, hi = v.min(0), v.max(0)
         if hi[2] - lo[2] > 0.1:
-            out.append({"object": name, "material": getattr(obj.radio_material, "name", ""), "x_min": lo[0],
+            out.append({"object": key, "material": getattr(obj.radio_material, "name", ""), "x_min": lo[0],
                         "x_max": hi[0], "y_min": lo[1], "y_max": hi[1], "height_m": hi[2] - lo[2]})
     return out
 
