@@ -161,6 +161,9 @@ def figure_parts(name: str, scale: str, cli_overrides: list[str] = (), est: "Est
     parts.append(Part(name, -1, "(figure)", "(composition)", "", [compose_work(2 + 2 * n_panels + 2 * has_policy, est)]))
     if fig.kind == "wideband":
         return parts + wideband_parts(name, plan, est)
+    if fig.kind == "raytraced":  # its cost is the ray trace (docs/channel-sets.md), not solver calls
+        raise ValueError(f"estimate: {name} is not estimated (kind raytraced: the trace dominates; measured here "
+                         "~8 min cold at quick scale, ~30 s from the cache)")
     for task in plan.tasks:
         curve = task.curve
         work: list[Work] = []

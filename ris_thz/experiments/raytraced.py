@@ -326,9 +326,9 @@ def assess_raytraced(meta: dict, rows: list[dict]) -> list[dict]:
         verdict = HOLDS if relative >= 0.1 else PARTLY if blocked > 1e-3 else FAILS
         out.append(_claim(f"[{g['panel']}] {g['curve']} raises the throughput where the BS is not in LoS "
                           "(here: by >= 10 % of the no-RIS rate)",
-                          f"+{blocked:.3f} Gbps on average over {n_blocked} blocked positions (no RIS there: "
-                          f"{g['base_blocked']:.2f} Gbps, {100 * relative:.1f} %); +{los:.3f} Gbps over {n_los} "
-                          f"positions in LoS; at most +{g['max']:.3f} Gbps", verdict))
+                          f"{blocked:+.3f} Gbps on average over {n_blocked} blocked positions (no RIS there: "
+                          f"{g['base_blocked']:.2f} Gbps, {100 * relative:.1f} %); {los:+.3f} Gbps over {n_los} "
+                          f"positions in LoS; at most {g['max']:+.3f} Gbps", verdict))
     return out
 
 
