@@ -84,8 +84,9 @@ def count_units(fig, task_list) -> int:
     return len(task_list)
 
 
-def run_raytraced(plan, out: Path, bar, *, compose, save_point_config) -> list[dict]:
-    """raytraced.csv rows of every (panel, curve); writes ``scene.csv``, ``devices.csv``, ``paths.csv``."""
+def run_raytraced(plan, out: Path, bar, *, compose, save_point_config, write_csv) -> list[dict]:
+    """raytraced.csv rows of every (panel, curve); writes ``scene.csv``, ``devices.csv``, ``paths.csv`` (the
+    runner's helpers are passed in: :mod:`.runner` imports this module)."""
     require_ray_tracer(plan.cfg.figure.name)
     cfg = plan.cfg
     fig = cfg.figure
@@ -115,7 +116,7 @@ def run_raytraced(plan, out: Path, bar, *, compose, save_point_config) -> list[d
             rows.append({**r, "panel": panel.label, "curve": curve.label, "method": curve.method, "position": b,
                          "x_m": x, "y_m": y, "z_m": z, "los": int(top["los"][b])})
         bar.update(1)
-    write_geometry(out, list(geometry.values()))
+    write_geometry(out, list(geometry.values()), write_csv)
     return rows
 
 
@@ -154,10 +155,8 @@ def top_view(sc) -> dict:
     return held
 
 
-def write_geometry(out: Path, views: list[dict]) -> None:
+def write_geometry(out: Path, views: list[dict], write_csv) -> None:
     """scene.csv, devices.csv and paths.csv of the figure (:func:`top_view` of every distinct trace)."""
-    from .runner import write_csv
-
     write_csv(out / "scene.csv", SCENE_FIELDS, views[0]["scene"] if views else [])
     devices, paths = [], []
     for v in views:
@@ -226,9 +225,11 @@ def plot_raytraced_figure(meta: dict, rows: list[dict], path: Path) -> Path:
     panel: throughput vs the user's distance along the line, positions without LoS to the BS shaded."""
     import csv
 
-    from .plotting import _plt, curve_colours
+    import matplotlib
 
-    plt = _plt()
+    matplotlib.use("Agg")  # as plotting._plt (that module imports this one)
+    import matplotlib.pyplot as plt
+
     fig_dir = Path(path).parent
 
     def read(name):
@@ -237,7 +238,7 @@ def plot_raytraced_figure(meta: dict, rows: list[dict], path: Path) -> Path:
 
     series = curve_series(rows)
     panels = list(series)
-    colours = curve_colours(list(dict.fromkeys(c for p in panels for c in series[p])))
+    colours = {c: f"C{i % 10}" for i, c in enumerate(dict.fromkeys(c for p in panels for c in series[p]))}
     fig, axes = plt.subplots(1, 1 + len(panels), figsize=(6.0 + 4.6 * len(panels), 5.2), squeeze=False)
     ax = axes[0][0]
     devices, paths = read("devices.csv"), read("paths.csv")
@@ -312,24 +313,26 @@ def plot_raytraced_figure(meta: dict, rows: list[dict], path: Path) -> Path:
 def assess_raytraced(meta: dict, rows: list[dict]) -> list[dict]:
     """Claims from the data: where the direct link is blocked the RIS raises the rate (by how much, per panel
     and curve), and in LoS it adds little."""
-    from .report import FAILS, HOLDS, PARTLY, UNTESTABLE, _claim
-
     out = []
     for g in ris_gains(rows):
         blocked, n_blocked = g["blocked"]
         los, n_los = g["los"]
         if not n_blocked:
             out.append(_claim(f"[{g['panel']}] {g['curve']} raises the throughput where the BS is not in LoS",
-                              "every position is in LoS of the BS", UNTESTABLE))
+                              "every position is in LoS of the BS", "not testable"))
             continue
         relative = blocked / g["base_blocked"] if g["base_blocked"] > 0 else math.inf
-        verdict = HOLDS if relative >= 0.1 else PARTLY if blocked > 1e-3 else FAILS
+        verdict = "holds" if relative >= 0.1 else "partly" if blocked > 1e-3 else "does not hold"
         out.append(_claim(f"[{g['panel']}] {g['curve']} raises the throughput where the BS is not in LoS "
                           "(here: by >= 10 % of the no-RIS rate)",
                           f"{blocked:+.3f} Gbps on average over {n_blocked} blocked positions (no RIS there: "
                           f"{g['base_blocked']:.2f} Gbps, {100 * relative:.1f} %); {los:+.3f} Gbps over {n_los} "
                           f"positions in LoS; at most {g['max']:+.3f} Gbps", verdict))
     return out
+
+
+def _claim(claim: str, ours: str, verdict: str) -> dict:  # a REPORT.md claim row (as report._claim)
+    return {"claim": claim, "ours": ours, "verdict": verdict}
 
 
 def table_lines(meta: dict, rows: list[dict]) -> list[str]:

@@ -45,7 +45,6 @@ from ..config import CONF_DIR, TrainConfig, agent_env_keys, resolve_device
 from ..evaluation import heldout_channels, heldout_seed, run_schemes, scheme_rows
 from ..rundir import atomic_path, write_json_atomic, write_text_atomic
 from .config import KINDS
-from .raytraced import CSV_FIELDS as RAYTRACED_FIELDS
 
 CSV_NAMES = {"distance": "results.csv", "steps": "curves.csv", "cdf": "samples.csv", "wideband": "wideband.csv",
              "raytraced": "raytraced.csv"}
@@ -56,7 +55,8 @@ CSV_FIELDS = {
     "cdf": ["panel", "curve", "seed", "step", "average_reward"],
     "wideband": ["panel", "curve", "method", "sweep", "bandwidth_ghz", "ris_elements", "distance_m", "channel",
                  "sum_rate", "throughput_gbps", "solve_time_ms"],  # = ris_thz.experiments.wideband.CSV_FIELDS
-    "raytraced": RAYTRACED_FIELDS,
+    "raytraced": ["panel", "curve", "method", "position", "x_m", "y_m", "z_m", "los", "sum_rate", "throughput_gbps",
+                  "solve_time_ms"],  # = ris_thz.experiments.raytraced.CSV_FIELDS
 }
 TRAIN_KEYS = tuple(f.name for f in dataclasses.fields(TrainConfig))  # what a DRL run keeps of a figure config
 
@@ -450,7 +450,8 @@ def run_figure(name: str, scale: str, out_root: Path, cli_overrides: list[str] =
         elif fig.kind == "raytraced":
             from .raytraced import run_raytraced
 
-            rows = run_raytraced(plan, out, bar, compose=compose, save_point_config=save_point_config)
+            rows = run_raytraced(plan, out, bar, compose=compose, save_point_config=save_point_config,
+                                 write_csv=write_csv)
         else:
             rows = run_training_curves(plan, out, bar) if fig.kind != "wideband" else run_wideband_figure(
                 base, cfg, out, bar, pbase)

@@ -152,3 +152,9 @@ def load_csv(path):
 
     with open(path, newline="") as fh:
         return list(csv.DictReader(fh))
+
+
+def test_the_runner_writes_the_modules_csv_fields():
+    from ris_thz.experiments.runner import CSV_FIELDS as RUNNER_FIELDS, CSV_NAMES
+
+    assert RUNNER_FIELDS["raytraced"] == CSV_FIELDS and CSV_NAMES["raytraced"] == "raytraced.csv"
