@@ -166,8 +166,11 @@ def test_raytrace_config_errors_name_the_key(tmp_path):
     for change, message in cases:
         with pytest.raises(ValueError, match=message):
             validate_scenario(dataclasses.replace(ok, raytrace=dataclasses.replace(ok.raytrace, **change)))
-    with pytest.raises(ValueError, match=r"^element_model: has no effect for kind=raytraced"):
-        validate_scenario(dataclasses.replace(ok, element_model="aperture"))
+    with pytest.raises(ValueError, match=r"^direct_blockage_db: has no effect for kind=raytraced"):
+        validate_scenario(dataclasses.replace(ok, direct_blockage_db=10.0))
+    validate_scenario(dataclasses.replace(ok, element_model="aperture"))  # applied to every traced path
+    with pytest.raises(ValueError, match=r"^element_model: "):
+        validate_scenario(dataclasses.replace(ok, element_model="dish"))
     with pytest.raises(ValueError, match=r"^raytrace: has no effect for kind=geometric"):
         validate_scenario(dataclasses.replace(ok, kind="geometric", path=None))
 
