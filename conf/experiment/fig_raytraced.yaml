@@ -5,6 +5,7 @@
 # only reflections off the buildings. No RIS, one RIS at the corner (on the far building's wall, facing by the
 # bisector of the BS and the side street), two RISs (one more on the near side of the main street). Isotropic
 # elements (the paper's per-hop Friis) against the aperture element (4 pi A cos theta / lambda^2 per side).
+# The learned policy's curve (aperture panel, two hops) is drawn when figure.raytraced.checkpoint names a run.
 # Not in the default set of `make figures` (it needs the ray tracer):
 #   python -m ris_thz.figures only=[fig_raytraced]
 # Layout coordinates: the BS at the origin; scene = layout + raytrace.origin_m.
@@ -30,6 +31,7 @@ figure:
     start_m: [22.0, 0.0, 0.0]   # layout coordinates of the first user position (scene (22, -4, 1.5): main street)
     stop_m: [22.0, 38.0, 0.0]   # ... and of the last (scene (22, 34, 1.5): deep in the side street)
     positions: 20
+    checkpoint: null            # a training run (dir or checkpoint.pt) at hop=2 users=1 antennas=8 ris_elements=64: the learned curve
   solver_options:
     ao: {restarts: 2}
   notes:
@@ -46,7 +48,12 @@ figure:
         - {label: "AO, two RIS hops", method: ao, overrides: [hop=2, "scenario.raytrace.ris_centres_m=[[8.0,-3.9,0.0],[31.8,17.0,0.0]]"]}
     - label: "aperture elements (4 pi A cos theta / lambda^2)"
       overrides: [scenario.element_model=aperture]
-      curves: *curves
+      curves:
+        - {label: "no RIS (direct link, ZF)", method: zf_no_ris, overrides: [hop=1, "scenario.raytrace.ris_centres_m=[[31.8,17.0,0.0]]"]}
+        - {label: "AO, one RIS hop (corner)", method: ao, overrides: [hop=1, "scenario.raytrace.ris_centres_m=[[31.8,17.0,0.0]]"]}
+        - {label: "AO, two RIS hops", method: ao, overrides: [hop=2, "scenario.raytrace.ris_centres_m=[[8.0,-3.9,0.0],[31.8,17.0,0.0]]"]}
+        # drawn only with figure.raytraced.checkpoint=<a run trained at these sizes: hop=2 users=1 antennas=8 ris_elements=64>
+        - {label: "learned policy (checkpoint), two RIS hops", method: policy, overrides: [hop=2, "scenario.raytrace.ris_centres_m=[[8.0,-3.9,0.0],[31.8,17.0,0.0]]"]}
     - label: "aperture elements, N_i=256 (one hop only)"
       overrides: [scenario.element_model=aperture, ris_elements=256]
       curves:
@@ -59,4 +66,4 @@ figure:
 hydra:
   sweeper:
     params:
-      figure.part: range(0,8)
+      figure.part: range(0,9)

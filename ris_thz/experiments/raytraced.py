@@ -37,7 +37,8 @@ CSV_FIELDS = ["panel", "curve", "method", "position", "x_m", "y_m", "z_m", "los"
 SCENE_FIELDS = ["object", "material", "x_min", "x_max", "y_min", "y_max", "height_m"]
 DEVICE_FIELDS = ["panel", "curve", "device", "index", "x_m", "y_m", "z_m"]
 PATH_FIELDS = ["panel", "curve", "link", "rx", "path", "los", "gain_db", "vertex", "x_m", "y_m", "z_m"]
-DEFAULTS = {"start_m": [22.0, 0.0, 0.0], "stop_m": [22.0, 38.0, 0.0], "positions": 20}
+# checkpoint: a trained run (dir or .pt) of the curves' sizes; its `method: policy` curves are skipped when null
+DEFAULTS = {"start_m": [22.0, 0.0, 0.0], "stop_m": [22.0, 38.0, 0.0], "positions": 20, "checkpoint": None}
 TOP_VIEW_VERSION = 2  # of the cached top view (scene.csv / devices / paths of one trace); a change recomputes it
 NO_RIS = "zf_no_ris"  # the no-RIS curve's scheme: it reads the direct link only
 
@@ -52,6 +53,9 @@ def options(fig) -> dict:
         value = list(spec[key])
         if len(value) != 3 or not all(math.isfinite(float(x)) for x in value):
             raise ValueError(f"figure.raytraced.{key}: must be [x, y, z] finite (m, layout coordinates), got {value}")
+    if spec["checkpoint"] is not None and not Path(str(spec["checkpoint"])).exists():
+        raise ValueError(f"figure.raytraced.checkpoint: {spec['checkpoint']!r} does not exist (a training run dir "
+                         "or its checkpoint.pt; null: no learned curve)")
     if not isinstance(spec["positions"], int) or spec["positions"] < 2:
         raise ValueError(f"figure.raytraced.positions: must be an integer >= 2, got {spec['positions']!r}")
     return spec
@@ -93,11 +97,14 @@ def run_raytraced(plan, out: Path, bar, *, compose, save_point_config, write_csv
     device = resolve_device(cfg.device)
     solver_options = dict(fig.solver_options) if fig.solver_options else {}
     extra = position_overrides(fig)
-    n = options(fig)["positions"]
+    n, checkpoint = options(fig)["positions"], options(fig)["checkpoint"]
     rows: list[dict] = []
     geometry: dict[str, dict] = {}  # per trace (cache key): the devices and the traced paths of its curve
     for task in plan.tasks:
         panel, curve = task.panel, task.curve
+        if curve.method == "policy" and checkpoint is None:  # the learned curve needs figure.raytraced.checkpoint
+            bar.update(1)
+            continue
         bar.set_postfix_str(f"{panel.label[:30]} | {curve.label[:28]}")
         pcfg = compose(list(task.overrides) + extra)
         save_point_config(out, panel, curve, pcfg)
@@ -107,8 +114,14 @@ def run_raytraced(plan, out: Path, bar, *, compose, save_point_config, write_csv
         top = top_view(sc)
         if top["key"] not in geometry or curve.method != NO_RIS:  # a shared trace is drawn as its RIS curve's
             geometry[top["key"]] = {**top, "panel": panel.label, "curve": curve.label}
-        new = run_schemes(channels, [curve.method], power=tx_power_w(sc), bandwidth_hz=sc.bandwidth_hz,
-                          solver_options=solver_options, seed=seed)
+        if curve.method == "policy":  # the checkpoint's single deterministic action on these channels
+            from ..training.policy import policy_rows
+
+            new = policy_rows(checkpoint, channels, label="policy", bandwidth_hz=sc.bandwidth_hz, distance_m=None,
+                              refine_steps=1, noise_sigma=0.0)
+        else:
+            new = run_schemes(channels, [curve.method], power=tx_power_w(sc), bandwidth_hz=sc.bandwidth_hz,
+                              solver_options=solver_options, seed=seed)
         users = top["devices"]["user"]
         for r in new:
             b = int(r["channel"])

@@ -158,3 +158,38 @@ def test_the_runner_writes_the_modules_csv_fields():
     from ris_thz.experiments.runner import CSV_FIELDS as RUNNER_FIELDS, CSV_NAMES
 
     assert RUNNER_FIELDS["raytraced"] == CSV_FIELDS and CSV_NAMES["raytraced"] == "raytraced.csv"
+
+
+def test_learned_curve_is_skipped_without_a_checkpoint_and_is_the_policys_action_with_one(tmp_path, monkeypatch):
+    from ris_thz.channel.raytrace.trace import configure_llvm
+
+    configure_llvm()
+    pytest.importorskip("sionna.rt", reason="the raytrace extra (sionna-rt) is not installed")
+    from hydra_cache import tiny_train_cfg
+
+    from ris_thz.channel.config import as_scenario_config
+    from ris_thz.evaluation import heldout_channels
+    from ris_thz.experiments.runner import compose, figure_plan, run_figure
+    from ris_thz.training import evaluate_policy
+    from ris_thz.training import run as train_run
+
+    monkeypatch.chdir(tmp_path)
+    sizes = ["ris_elements=16", "antennas=4"]
+    policy_part = ["figure.part=6", "figure.raytraced.positions=3", *sizes]
+    with pytest.raises(ValueError, match=r"^figure.raytraced.checkpoint: 'nope' does not exist"):
+        options({"raytraced": {"checkpoint": "nope"}})
+    skipped = run_figure("fig_raytraced", "smoke", tmp_path / "none", policy_part, progress=False)
+    assert load_figure(skipped)[1] == []  # no checkpoint: the learned curve has no rows
+    run_dir = tmp_path / "policy"
+    train_run(tiny_train_cfg("hop=2", "users=1", *sizes), run_dir, progress=False)  # the curve's sizes
+    fig_dir = run_figure("fig_raytraced", "smoke", tmp_path / "out",
+                         [*policy_part, f"figure.raytraced.checkpoint={run_dir}"], progress=False)
+    rows = load_figure(fig_dir)[1]
+    assert [r["method"] for r in rows] == ["policy"] * 3
+    plan = figure_plan("fig_raytraced", "smoke", [*policy_part, f"figure.raytraced.checkpoint={run_dir}"])
+    [task] = plan.tasks
+    cfg = compose(list(task.overrides) + raytraced.position_overrides(plan.cfg.figure))
+    assert cfg.scenario.element_model == "aperture" and cfg.hop == 2
+    channels = heldout_channels(as_scenario_config(cfg.scenario), 3, 0, "cpu")  # the figure's cached trace
+    rate = evaluate_policy(run_dir, channels, refine_steps=1, noise_sigma=0.0)[0]
+    assert [r["sum_rate"] for r in rows] == rate.double().tolist()
