@@ -59,7 +59,7 @@ figures: $(VENV)/.installed  ## the paper's six figures at quick scale, PNG + CS
 	$(PY) -m ris_thz.figures $(ARGS)
 
 scenario-plot: $(VENV)/.installed  ## top view of a scenario as PNG
-	$(PY) -m ris_thz.channel.plot $(ARGS)
+	$(PY) -m ris_thz.experiments.scenario_plot $(ARGS)
 
 # make dashboard SWEEP=<sweep dir>: one sweep (SWEEP=last: the newest under runs/multirun); default: all of runs/
 DASHBOARD_DIR = $(if $(SWEEP),$(if $(filter last,$(SWEEP)),$(lastword $(sort $(wildcard runs/multirun/*/*))),$(SWEEP)),runs)

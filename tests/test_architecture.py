@@ -6,7 +6,9 @@
 dataclasses it collects.)
 
 A module may import its own layer and lower layers only; no app imports another app; the utilities
-(rundir, checkpoint, logger, runtime) import no other ris_thz module; there are no import cycles between modules."""
+(rundir, checkpoint, logger, runtime, schema) import no other ris_thz module; there are no import cycles between
+modules. Below training/ and experiments/ no module imports omegaconf: those layers receive dataclasses, and the
+composed DictConfig is converted above them."""
 
 from __future__ import annotations
 
@@ -16,11 +18,11 @@ from pathlib import Path
 import pytest
 
 ROOT = Path(__file__).resolve().parent.parent / "ris_thz"
-UTILITIES = {"ris_thz", "ris_thz.rundir", "ris_thz.checkpoint", "ris_thz.logger", "ris_thz.runtime"}
+UTILITIES = {"ris_thz", "ris_thz.rundir", "ris_thz.checkpoint", "ris_thz.logger", "ris_thz.runtime",
+             "ris_thz.schema"}  # schema: dataclass from a mapping, the ground floor of every package's config
 APPS = {"ris_thz.train", "ris_thz.evaluate", "ris_thz.figures",  # python -m ris_thz.<app>
         "ris_thz.channel.export"}  # python -m ris_thz.channel.export: any scenario into a channel-set file
 # Level of each top-level name; beamforming | envs are peers drawn side by side, envs may call the solvers.
-# (channel.plot has a __main__ too, but it is the channel layer's drawing tool, used by the figures.)
 LEVELS = {"channel": 0, "system": 1, "beamforming": 2, "envs": 2.5, "agents": 3, "config": 4, "preflight": 4.5,
           "evaluation": 5, "training": 6, "experiments": 7,
           "sweep": 8, "hpo": 8}  # preflight: memory estimates from a config; sweep: the apps' multirun summary (a Hydra
@@ -120,6 +122,45 @@ def test_the_checker_sees_a_violation():
     sub = ROOT / "training" / "run.py"
     assert imports(sub, "from ..evaluation.summary import policy_summary\nfrom . import ddpg\n") == {
         "ris_thz.evaluation.summary", "ris_thz.training.ddpg"}
+
+
+# layers that receive dataclasses only (the composed DictConfig is converted in config / training / experiments)
+NO_OMEGACONF = ("channel", "system", "beamforming", "envs", "agents", "evaluation")
+# apps inside those layers that compose a Hydra config themselves
+OMEGACONF_APPS = {"ris_thz.channel.export"}
+
+
+def external_imports(source: str) -> set[str]:
+    """Top-level names of the non-relative imports in ``source`` (top level and inside functions)."""
+    out = set()
+    for node in ast.walk(ast.parse(source)):
+        if isinstance(node, ast.Import):
+            out |= {a.name.split(".")[0] for a in node.names}
+        elif isinstance(node, ast.ImportFrom) and not node.level and node.module:
+            out.add(node.module.split(".")[0])
+    return out
+
+
+def hydra_users(modules: dict[str, Path]) -> list[str]:
+    """Modules of the :data:`NO_OMEGACONF` layers (apps aside) that import omegaconf or hydra."""
+    return sorted(m for m, p in modules.items() if m.split(".")[1:2] and m.split(".")[1] in NO_OMEGACONF
+                  and m not in OMEGACONF_APPS and external_imports(p.read_text()) & {"omegaconf", "hydra"})
+
+
+def test_no_omegaconf_below_training():
+    bad = hydra_users(MODULES)
+    assert not bad, f"these modules import omegaconf / hydra below training and experiments: {bad}"
+
+
+def test_the_omegaconf_checker_sees_a_violation(tmp_path):
+    """An omegaconf import inside a function of a channel module is flagged; one in experiments/ is not."""
+    assert external_imports("def f():\n    from omegaconf import OmegaConf\n") == {"omegaconf"}
+    assert external_imports("import omegaconf.errors\nfrom .config import x\n") == {"omegaconf"}
+    (tmp_path / "a.py").write_text("import torch\ndef f(cfg):\n    from omegaconf import DictConfig\n")
+    (tmp_path / "b.py").write_text("from omegaconf import OmegaConf\n")
+    fake = {"ris_thz.channel.fake": tmp_path / "a.py", "ris_thz.experiments.fake": tmp_path / "b.py",
+            "ris_thz.channel.export": tmp_path / "b.py"}
+    assert hydra_users(fake) == ["ris_thz.channel.fake"]
 
 
 TESTS = Path(__file__).resolve().parent

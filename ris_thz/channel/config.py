@@ -6,9 +6,11 @@
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass, field
 from typing import Optional
 
+from ..schema import from_mapping
 from .io import ChannelSetConfig
 from .raytrace.config import RaytraceConfig
 from .network import NetworkConfig
@@ -109,17 +111,13 @@ class ScenarioConfig:
 
 
 def as_scenario_config(cfg, **changes) -> ScenarioConfig:
-    """A :class:`ScenarioConfig` from a ScenarioConfig, a (possibly unresolved) DictConfig node or a dict,
-    with optional field ``changes`` (e.g. ``distance_m=5.0``).
+    """A :class:`ScenarioConfig` from a ScenarioConfig or a mapping of its fields (a dict, or a composed config
+    node read key by key, its interpolations resolved), with optional field ``changes`` (e.g. ``distance_m=5.0``).
 
-    Interpolations such as ``${hop}`` are resolved against the node's root config; missing keys take the
-    schema defaults; unknown keys raise (OmegaConf's ``ConfigKeyError``).
+    Missing keys take the schema defaults; unknown keys and wrongly typed values raise ValueError naming the field
+    (:func:`ris_thz.schema.from_mapping`). A ScenarioConfig costs one isinstance check: convert once at the app
+    boundary and pass the dataclass on.
     """
-    import dataclasses
-
     if not isinstance(cfg, ScenarioConfig):
-        from omegaconf import DictConfig, OmegaConf
-
-        data = OmegaConf.to_container(cfg, resolve=True) if isinstance(cfg, DictConfig) else dict(cfg)
-        cfg = OmegaConf.to_object(OmegaConf.merge(OmegaConf.structured(ScenarioConfig), data))
+        cfg = from_mapping(ScenarioConfig, cfg, prefix="scenario")
     return dataclasses.replace(cfg, **changes) if changes else cfg

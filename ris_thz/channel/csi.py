@@ -70,7 +70,7 @@ def validate_csi(nmse, model: str) -> None:
 
 
 def as_csi_config(csi) -> CSIConfig:
-    """A validated :class:`CSIConfig` from None (perfect CSI), a CSIConfig, a dict or an OmegaConf node."""
+    """A validated :class:`CSIConfig` from None (perfect CSI), a CSIConfig or a mapping of its fields."""
     if csi is None:
         return CSIConfig()
     if isinstance(csi, CSIConfig):

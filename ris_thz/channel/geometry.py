@@ -100,7 +100,7 @@ def _facing(centres: Tensor, bs: Tensor, user_centre: Tensor, facing: str) -> Te
 
 
 def scenario_layout(cfg) -> Layout:
-    """Node positions for ``cfg`` (a ScenarioConfig or an equivalent DictConfig).
+    """Node positions for ``cfg`` (a ScenarioConfig or a mapping of its fields).
 
     * ``chain``: RIS i at x = d i / (I + 1), alternating sides y = +offset, -offset, ... (a zig-zag, so that no RIS
       sees its neighbours at grazing incidence); deterministic.

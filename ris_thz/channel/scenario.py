@@ -91,7 +91,7 @@ def check_unread_fields(cfg, read_fields, hint: str) -> None:
 
 
 def validate_scenario(cfg) -> None:
-    """Raise ValueError naming the first invalid field of a ScenarioConfig (or a DictConfig / dict of one)."""
+    """Raise ValueError naming the first invalid field of a ScenarioConfig (or a mapping of its fields)."""
     cfg = as_scenario_config(cfg)
     _choice("kind", cfg.kind, (*KINDS, *EXTERNAL_KINDS))
     _choice("dtype", cfg.dtype, DTYPES)
@@ -192,7 +192,7 @@ def sample_channels(
     """Draw ``batch_size`` channel realisations of the scenario ``cfg``.
 
     Args:
-        cfg: :class:`ris_thz.channel.ScenarioConfig`, or a DictConfig / dict with a subset of its fields
+        cfg: :class:`ris_thz.channel.ScenarioConfig`, or a mapping with a subset of its fields
             (interpolations resolved, missing fields from the schema defaults).
         batch_size: B >= 1.
         generator: seeded stream (:func:`make_generator`); the draws happen on its device, then move to ``device``.

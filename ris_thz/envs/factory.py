@@ -3,15 +3,15 @@
 
 from __future__ import annotations
 
-import dataclasses
+from collections.abc import Mapping
 
 import torch
-from omegaconf import DictConfig, OmegaConf
 from torchrl.envs import TransformedEnv
 
 from ..channel import Channels, sample_channels, tx_power_w
 from ..channel.scenario import sample_over_distances
 from ..runtime import GLIBC_MMAP_CEILING_BYTES, reuse_large_allocations
+from ..schema import from_mapping
 from .config import EnvConfig
 from .ris_env import PoolSource, RISEnv, ScenarioSource
 from .transforms import build_transforms, load_or_estimate_stats
@@ -20,17 +20,14 @@ NORM_SEED_OFFSET = 7919
 
 
 def _as_obj(node, cls):
-    """A ``cls`` dataclass instance from a dataclass / OmegaConf node / dict (unknown keys are rejected)."""
-    if isinstance(node, cls):
-        return node
-    if dataclasses.is_dataclass(node):
-        node = OmegaConf.structured(node)
-    return OmegaConf.to_object(OmegaConf.merge(OmegaConf.structured(cls), node))
+    """A ``cls`` dataclass instance from a ``cls`` / another dataclass / a mapping of its fields (unknown keys
+    are rejected: :func:`ris_thz.schema.from_mapping`)."""
+    return from_mapping(cls, node)
 
 
 def _get(cfg, key, default=None):
     try:
-        value = cfg[key] if isinstance(cfg, (dict, DictConfig)) else getattr(cfg, key)
+        value = cfg[key] if isinstance(cfg, Mapping) else getattr(cfg, key)
     except (KeyError, AttributeError):
         return default
     return default if value is None else value
@@ -100,7 +97,7 @@ def make_env(cfg, batch_size: int | None = None, device=None, *, channels: Chann
 
     Args:
         cfg: object with ``scenario`` (ScenarioConfig), ``env`` (EnvConfig), ``seed``, ``device`` and
-            ``num_envs`` (dataclass, OmegaConf node or dict).
+            ``num_envs`` (a dataclass or a mapping).
         batch_size: B (default ``cfg.num_envs``).
         device: default ``cfg.device``.
         channels: a fixed pool (``online`` mode); None -> fresh channels from the scenario at every reset.
@@ -113,8 +110,11 @@ def make_env(cfg, batch_size: int | None = None, device=None, *, channels: Chann
     Returns:
         ``TransformedEnv`` whose ``observation`` [B, D_s] is float32 and whose ``action`` is [B, D_a].
     """
+    from ..channel.config import ScenarioConfig
+
     env_cfg = _as_obj(_get(cfg, "env", EnvConfig()), EnvConfig)
     scenario = _get(cfg, "scenario")
+    scenario = None if scenario is None else _as_obj(scenario, ScenarioConfig)  # once: both envs share it
     seed = int(_get(cfg, "seed", 0))
     device = device if device is not None else _get(cfg, "device", "cpu")
     batch_size = int(batch_size if batch_size is not None else (_get(cfg, "num_envs", None) or 1))

@@ -23,7 +23,8 @@ import torch
 from ..beamforming import solve
 from ..beamforming.base import composite_channel
 from ..channel import ScenarioConfig, make_generator, sample_channels
-from ..channel.plot import load_preset, save_figure
+from ..channel.plot import save_figure
+from .scenario_plot import load_preset
 from ..system import user_rates
 from . import runner
 

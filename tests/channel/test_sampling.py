@@ -241,7 +241,8 @@ def test_yaml_presets_compose(tmp_path, preset):
 
 def test_plot_scenario(tmp_path):
     pytest.importorskip("matplotlib")
-    from ris_thz.channel.plot import main, plot_scenario
+    from ris_thz.channel.plot import plot_scenario
+    from ris_thz.experiments.scenario_plot import main
 
     path = plot_scenario(ScenarioConfig(num_hops=2), tmp_path / "a.png", seed=1)
     assert path.stat().st_size > 5000
