@@ -4,7 +4,7 @@
 statistics' samples) and :func:`check_evaluate_memory` (the held-out channels, the solvers' batches, the result
 rows) refuse a run whose estimate exceeds the machine's memory (RAM + swap, or the GPU's free memory) with one
 line naming the key that dominates -- the one whose default value lowers the estimate most -- and the estimate
-(``ValueError``, exit code 2). The replay buffer has its own check (:func:`ris_thz.config.check_replay_memory`).
+(``ValueError``, exit code 2). The replay buffer has its own check (:func:`check_replay_memory`).
 
 The estimate is a lower bound of the peak, from the tensor sizes the code allocates (complex64 channels,
 float32 features; float64 doubles both) times small constant factors for the intermediates; it is meant to
@@ -14,9 +14,14 @@ catch the runs that cannot fit by orders of magnitude (``num_channels=100000000`
 
 from __future__ import annotations
 
+import logging
 from collections.abc import Callable
 
 from omegaconf import DictConfig
+
+from .runtime import machine_memory
+
+log = logging.getLogger(__name__)
 
 # the value each size key falls back to when it is named as the one to lower (the apps' defaults)
 DEFAULTS = {"num_channels": 256, "num_envs": 64, "subcarriers": 1, "users": 4, "antennas": 8, "ris_elements": 64,
@@ -53,9 +58,8 @@ def _sizes(cfg: DictConfig, keys: tuple[str, ...]) -> dict[str, int]:
 
 
 def _machine_limit(device: str) -> tuple[int, str] | None:
-    from .config import _machine_memory
 
-    memory = _machine_memory(str(device))
+    memory = machine_memory(str(device))
     if memory is None:
         return None
     available, total = memory
@@ -145,3 +149,64 @@ def check_evaluate_memory(cfg: DictConfig) -> None:
                 "result rows": 600.0 * z["num_channels"] * rows_per_channel}
 
     _refuse_above(estimate, sizes, str(cfg.device), "this evaluation")
+
+
+# ---- the replay buffer against the machine ----------------------------------------------------------------
+def observation_features(cfg: DictConfig) -> tuple[int, int]:
+    """(D_s, D_a) of the flat observation and action of an effective training config (the env's layout,
+    :class:`~ris_thz.envs.ris_env.RISEnv` specs: real and imaginary parts of every block)."""
+    sc, env = cfg.scenario, cfg.env
+    M, K, I, N = int(sc.antennas), int(sc.users), int(sc.num_hops), int(sc.ris_elements)
+    Ns = [N] * I
+    prev = 2 * M * K + 2 * sum(Ns) if env.observe_prev_action else 0
+    if env.observation == "cascaded":
+        state = 4 * K * M + sum(2 * K * n + 2 * n * M for n in Ns)
+    else:
+        state = sum(2 * n * p for n, p in zip(Ns, [M] + Ns[:-1])) + (2 * K * Ns[-1] if I else 0) + 2 * K * M
+    action = (2 * M * K if env.action_mode == "full" else 0) + 2 * sum(Ns)
+    return prev + state, action
+
+
+def check_replay_memory(cfg: DictConfig) -> None:
+    """A replay agent's buffer (``agent.buffer_size`` transitions of observation, next observation, action, reward
+    and flags) against the machine: ValueError when a storage tensor cannot be allocated or the transitions the
+    run will store exceed the memory there; a warning when they exceed what is free now."""
+    if "buffer_size" not in cfg.agent:
+        return
+    memory = machine_memory(str(cfg.device))
+    if memory is None:
+        return
+    available, total = memory
+    obs, action = observation_features(cfg)
+    item = 8 if cfg.env.dtype == "float64" else 4
+    capacity = int(cfg.agent.buffer_size)
+    stored = min(capacity, int(cfg.budget.episodes) * int(cfg.budget.episode_steps) * int(cfg.num_envs))
+    env = cfg.env
+    if (bool(cfg.agent.get("replay_channel_table", False)) and env.observation == "full"
+            and env.channel_process == "static" and env.normalization != "vecnorm"):
+        # ris_thz.training.replay.ChannelTableReplay: prev-action heads per transition, channels once per episode
+        sc = cfg.scenario
+        M, K, I, N = int(sc.antennas), int(sc.users), int(sc.num_hops), int(sc.ris_elements)
+        head = 2 * M * K + 2 * N * I if env.observe_prev_action else 0
+        rows = -(-capacity // int(cfg.budget.episode_steps)) + 2 * int(cfg.num_envs)
+        table = rows * (obs - head) * item
+        row = (2 * head + action + 4) * item
+        largest = capacity * max(head, action, 1) * item + table
+    else:
+        row = (2 * obs + action + 3) * item
+        largest = capacity * obs * item  # one storage tensor ("observation"), allocated at the first write
+    gpu = str(cfg.device).startswith("cuda")
+    needed = capacity * row if gpu else max(largest, stored * row)  # CUDA allocates it all at once
+    sc = cfg.scenario
+    what = (f"~{capacity * row / 2**30:.1f} GiB ({capacity} transitions x {obs} observation features at "
+            f"hop={sc.num_hops}, ris_elements={sc.ris_elements}, users={sc.users}, antennas={sc.antennas}, "
+            f"env.observation={cfg.env.observation})")
+    fix = "lower agent.buffer_size, hop or ris_elements, or use env.observation=cascaded"
+    where = "GPU memory free" if gpu else "memory (RAM + swap)"
+    limit = available if gpu else total
+    if needed > limit:
+        raise ValueError(f"agent.buffer_size: the replay buffer takes {what}, more than the {limit / 2**30:.1f} GiB "
+                         f"of {where} on this machine; {fix}")
+    if not gpu and stored * row > available:
+        log.warning("agent.buffer_size: the replay buffer will fill ~%.1f GiB of %s, more than the %.1f GiB free "
+                    "now; %s", stored * row / 2**30, what, available / 2**30, fix)

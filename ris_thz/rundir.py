@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import contextlib
 import functools
+import hashlib
 import importlib.metadata
 import json
 import os
@@ -873,3 +874,16 @@ def _sweep_exit(result):
     if LAST_SWEEP.get("failed"):
         raise SystemExit(EXIT_SWEEP_FAILED)
     return result
+
+
+RUN_DIR_NAME_MAX = 160  # characters of the overrides in a run dir's name (file systems allow 255 per name)
+
+
+def run_dir_suffix(text: str, sep: str = "_") -> str:
+    """``_<overrides>`` for Hydra's run dir name ('' without overrides); a long override list is cut to
+    ``RUN_DIR_NAME_MAX`` characters plus a hash of the whole list, so the name stays unique and legal."""
+    if not text:
+        return ""
+    if len(text) > RUN_DIR_NAME_MAX:
+        text = f"{text[:RUN_DIR_NAME_MAX - 9]}~{hashlib.sha1(text.encode()).hexdigest()[:8]}"
+    return f"{sep}{text}"

@@ -102,3 +102,43 @@ def serial_lapack(fn: _F) -> _F:
 small_inv = serial_lapack(torch.linalg.inv)
 small_solve = serial_lapack(torch.linalg.solve)
 small_eigvals = serial_lapack(torch.linalg.eigvals)
+
+
+# ---- the machine: memory, devices --------------------------------------------------------
+def machine_memory(device: str) -> tuple[int, int] | None:
+    """(available, total) bytes where the replay buffer lives (CPU RAM + swap, or the GPU); None if unknown."""
+    if str(device).startswith("cuda"):
+        try:
+            free, total = torch.cuda.mem_get_info(torch.device(device))
+            return int(free), int(total)
+        except Exception:  # noqa: BLE001  (no CUDA: resolve_device reports it)
+            return None
+    try:
+        info = {}
+        with open("/proc/meminfo") as f:
+            for line in f:
+                name, _, rest = line.partition(":")
+                info[name] = int(rest.split()[0]) * 1024
+        return info["MemAvailable"] + info.get("SwapFree", 0), info["MemTotal"] + info.get("SwapTotal", 0)
+    except (OSError, KeyError, ValueError, IndexError):
+        try:
+            total = os.sysconf("SC_PHYS_PAGES") * os.sysconf("SC_PAGE_SIZE")
+            return total, total
+        except (ValueError, OSError, AttributeError):
+            return None
+
+
+def resolve_device(device: str) -> torch.device:
+    """``cpu``, ``cuda`` or ``cuda:N`` as a torch.device; a ValueError naming ``device`` otherwise."""
+    try:
+        dev = torch.device(device)
+    except (RuntimeError, TypeError):
+        raise ValueError(f"device: expected 'cpu', 'cuda' or 'cuda:N', got {device!r}") from None
+    if dev.type not in ("cpu", "cuda"):
+        raise ValueError(f"device: expected 'cpu', 'cuda' or 'cuda:N', got {device!r}")
+    if dev.type == "cuda":
+        if not torch.cuda.is_available():
+            raise ValueError(f"device: {device!r} requested but CUDA is not available (use device=cpu)")
+        if dev.index is not None and dev.index >= torch.cuda.device_count():
+            raise ValueError(f"device: {device!r} requested but only {torch.cuda.device_count()} GPU(s) exist")
+    return dev

@@ -203,13 +203,15 @@ def recorded_ranges(cfg: DictConfig, validate) -> dict[str, list[str]]:
         if text not in seen[path]:
             seen[path].append(text)
 
+    import ris_thz.channel.ranges as channel_ranges
     import ris_thz.channel.scenario as scenario_rules
+    from ris_thz.schema import Checks, describe
 
-    number, integers, physical = rc._Checks.number, rc._Checks.integers, rc._check_physical
+    number, integers, physical = Checks.number, Checks.integers, channel_ranges.check_physical
     check, choice = scenario_rules._check, scenario_rules._choice
 
     def number_rec(self, path, **kw):
-        note(path, rc._describe(lo=kw.get("lo"), hi=kw.get("hi_text") or kw.get("hi"), lo_open=kw.get("lo_open", False),
+        note(path, describe(lo=kw.get("lo"), hi=kw.get("hi_text") or kw.get("hi"), lo_open=kw.get("lo_open", False),
                                 hi_open=kw.get("hi_open", False), integer=kw.get("integer", False),
                                 none=kw.get("none", False), inf=kw.get("inf", False), note=kw.get("note", "")))
         return number(self, path, **kw)
@@ -230,12 +232,14 @@ def recorded_ranges(cfg: DictConfig, validate) -> dict[str, list[str]]:
         note(f"scenario.{name}", "one of " + ", ".join(map(str, allowed)))
         return choice(name, value, allowed)
 
-    rc._Checks.number, rc._Checks.integers, rc._check_physical = number_rec, integers_rec, physical_rec
+    Checks.number, Checks.integers = number_rec, integers_rec
+    rc.check_physical = channel_ranges.check_physical = physical_rec
     scenario_rules._check, scenario_rules._choice = check_rec, choice_rec
     try:
         validate(cfg)
     finally:
-        rc._Checks.number, rc._Checks.integers, rc._check_physical = number, integers, physical
+        Checks.number, Checks.integers = number, integers
+        rc.check_physical = channel_ranges.check_physical = physical
         scenario_rules._check, scenario_rules._choice = check, choice
     return seen
 

@@ -14,6 +14,8 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from typing import Any, Optional
 
+from ..schema import ABSENT, Checks
+
 
 @dataclass
 class MLPConfig:
@@ -222,3 +224,83 @@ class BudgetConfig:
 
 AGENT_SCHEMAS: dict[str, type] = {"ddpg": DDPGConfig, "td3": TD3Config, "sumrate": SumRateConfig}  # algorithm -> schema (ConfigStore: agent/<key>_schema)
 NETWORK_SCHEMAS: dict[str, type] = {"mlp": MLPConfig, "gnn": GNNConfig}  # kind -> schema (ConfigStore: network/<key>_schema)
+
+
+COMPILE_MODES = (None, "default", "reduce-overhead", "max-autotune", "max-autotune-no-cudagraphs")  # torch.compile's
+
+
+# ---- ranges: checked on the composed config before a run writes anything ----------------------------------
+def check_agent(c: Checks) -> None:
+    algorithm = c.value("agent.algorithm")
+    prec = c.value("agent.eval_precoder")
+    if prec not in (ABSENT, None):
+        from ..beamforming.wmmse import unrolled_iterations
+        from ..envs.config import PHASES_PRECODERS
+
+        if prec not in PHASES_PRECODERS and unrolled_iterations(str(prec)) is None:
+            c.fail("agent.eval_precoder", f"null or one of {list(PHASES_PRECODERS)} or wmmse<T> (T unrolled WMMSE "
+                   "steps, e.g. wmmse10)", prec)
+    for name in ("actor_lr", "critic_lr", "lr"):  # ddpg / td3: actor_lr, critic_lr; sumrate: lr
+        value = c.number(f"agent.{name}", lo=0, lo_open=True)
+        if value is not None and value > 1 and c.key(f"agent.{name}") != "lr":  # `lr` warned above
+            c.warn(f"agent.{name}", f"{value:g} > 1 is an unusually large learning rate")
+    c.number("agent.min_lr", lo=0)
+    c.number("agent.grad_clip", lo=0, note="0 = off")
+    mode = c.value("agent.lr_decay_mode")
+    if algorithm in ("ddpg", "td3") and mode != "inverse_time":
+        c.number("agent.lr_decay", lo=0, hi=1, hi_open=True)
+    else:
+        c.number("agent.lr_decay", lo=0)
+    c.number("agent.gamma", lo=0, hi=1)
+    c.number("agent.tau", lo=0, hi=1, lo_open=True)
+    c.number("agent.buffer_size", lo=1, integer=True)
+    batch = c.number("agent.batch_size", lo=1, integer=True)
+    buffer = c.value("agent.buffer_size")
+    if isinstance(batch, int) and isinstance(buffer, int) and batch > buffer:
+        raise ValueError(f"agent.batch_size: must be <= agent.buffer_size={buffer}, got {batch}")
+    c.number("agent.target_update_interval", lo=1, integer=True)
+    c.number("agent.updates_per_batch", lo=0, integer=True)
+    c.number("agent.exploration_sigma_init", lo=0)
+    c.number("agent.exploration_sigma_end", lo=0)
+    c.number("agent.exploration_annealing_frames", lo=1, integer=True)
+    c.number("agent.reward_scale", lo=0, lo_open=True)
+    c.number("agent.eval_noise_sigma", lo=0)
+    c.number("agent.num_qvalue_nets", lo=1, integer=True)
+    c.number("agent.policy_noise", lo=0)
+    c.number("agent.noise_clip", lo=0)
+    c.number("agent.policy_delay", lo=1, integer=True)
+    check_compile(c)
+
+
+def check_compile(c: Checks) -> None:
+    """``agent.compile`` (a bool; DDPG's update only) and ``agent.compile_mode`` (null or a torch.compile mode)."""
+    value = c.value("agent.compile")
+    if value is not ABSENT:
+        if not isinstance(value, bool):
+            c.fail("agent.compile", "true or false", value)
+        if value and c.value("agent.algorithm") != "ddpg":
+            c.fail("agent.compile", f"false with agent.algorithm={c.value('agent.algorithm')} (the compiled update "
+                   "is DDPG's)", value)
+    mode = c.value("agent.compile_mode")
+    if mode is not ABSENT and mode not in COMPILE_MODES:
+        c.fail("agent.compile_mode", f"null or one of {[m for m in COMPILE_MODES if m]}", mode)
+
+
+def check_network(c: Checks) -> None:
+    if c.value("network.kind") == "gnn":
+        c.number("network.hidden", lo=1, integer=True)
+        c.number("network.layers", lo=1, integer=True)
+        c.number("network.refine_steps", lo=0, integer=True)
+        c.number("network.user_chains", lo=0, integer=True)
+        c.number("network.rate_steps", lo=0, integer=True)
+        c.number("network.select_chains", lo=1, integer=True)
+        chains = c.value("network.user_chains")
+        if c.value("network.select_best") is True and isinstance(chains, int) and chains == 0:
+            c.fail("network.select_best", "false with network.user_chains=0 (it compares the network's phases "
+                   "with the users' chains)", True)
+        return
+    c.integers("network.actor_hidden", lo=1)
+    c.integers("network.critic_hidden", lo=1, min_len=2)
+    layer = c.value("network.critic_action_layer")
+    if layer is not ABSENT and (isinstance(layer, bool) or layer not in (0, 1)):
+        c.fail("network.critic_action_layer", "0 (input) or 1 (second hidden layer)", layer)

@@ -24,13 +24,13 @@ from torchrl.modules import AdditiveGaussianModule, OrnsteinUhlenbeckProcessModu
 from torchrl.objectives import DDPGLoss, SoftUpdate
 
 from ..envs import unwrap
+from .config import COMPILE_MODES
 from .config import DDPGConfig as AgentConfig
 from .config import MLPConfig as NetworkConfig
 from .networks import FeasibleProjection, fit_whitening, make_actor, make_critic
 
 LR_DECAY_MODES = ("per_step", "per_episode", "weight_decay", "inverse_time", "none")
 ACTOR_GRADIENTS = ("critic", "exact")
-COMPILE_MODES = (None, "default", "reduce-overhead", "max-autotune", "max-autotune-no-cudagraphs")  # torch.compile's
 
 
 def inverse_time_lr(mu0: float, decay: float, t: int, min_lr: float) -> float:
