@@ -23,10 +23,11 @@ UTILITIES = {"ris_thz", "ris_thz.rundir", "ris_thz.checkpoint", "ris_thz.logger"
 APPS = {"ris_thz.train", "ris_thz.evaluate", "ris_thz.figures",  # python -m ris_thz.<app>
         "ris_thz.channel.export"}  # python -m ris_thz.channel.export: any scenario into a channel-set file
 # Level of each top-level name; beamforming | envs are peers drawn side by side, envs may call the solvers.
-LEVELS = {"channel": 0, "system": 1, "beamforming": 2, "envs": 2.5, "agents": 3, "config": 4, "preflight": 3.5,
+LEVELS = {"channel": 0, "system": 1, "beamforming": 2, "envs": 2.5, "agents": 3, "config": 4, "validation": 4, "preflight": 3.5,
           "evaluation": 5, "training": 6, "experiments": 7,
           "sweep": 8, "hpo": 8}  # preflight: memory estimates from a config; sweep: the apps' multirun summary (a Hydra
-# callback); hpo: the Optuna study of a search (resume, report; a Hydra callback)
+# callback); hpo: the Optuna study of a search (resume, report; a Hydra callback); validation: the apps' rules
+# on a composed config, beside config
 
 
 def module_name(path: Path) -> str:

@@ -11,7 +11,7 @@ Where each column comes from (nothing is typed by hand here):
 * **default**: the top-level keys from the composed app config (``conf/train.yaml`` etc. may set another value
   than the schema, e.g. evaluate's ``seed``); a group's keys from the schema, with each preset's changes listed
   under the group (the YAML files in ``conf/<group>/``).
-* **range**: what the validation states. Every range check of :func:`ris_thz.config.validate_train_config` /
+* **range**: what the validation states. Every range check of :func:`ris_thz.validation.validate_train_config` /
   ``validate_evaluate_config`` and of the channel's :func:`ris_thz.channel.validate_scenario` (ranges and the
   allowed choices) is recorded while they run on the composed defaults (each agent preset, and the cell user
   layout). Rules written inline elsewhere (the env's choices, the RIS amplitude parameters) are not recorded:
@@ -204,6 +204,7 @@ def recorded_ranges(cfg: DictConfig, validate) -> dict[str, list[str]]:
             seen[path].append(text)
 
     import ris_thz.channel.ranges as channel_ranges
+    import ris_thz.validation as app_rules
     import ris_thz.channel.scenario as scenario_rules
     from ris_thz.schema import Checks, describe
 
@@ -233,13 +234,13 @@ def recorded_ranges(cfg: DictConfig, validate) -> dict[str, list[str]]:
         return choice(name, value, allowed)
 
     Checks.number, Checks.integers = number_rec, integers_rec
-    rc.check_physical = channel_ranges.check_physical = physical_rec
+    app_rules.check_physical = channel_ranges.check_physical = physical_rec
     scenario_rules._check, scenario_rules._choice = check_rec, choice_rec
     try:
         validate(cfg)
     finally:
         Checks.number, Checks.integers = number, integers
-        rc.check_physical = channel_ranges.check_physical = physical
+        app_rules.check_physical = channel_ranges.check_physical = physical
         scenario_rules._check, scenario_rules._choice = check, choice
     return seen
 

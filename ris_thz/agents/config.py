@@ -14,7 +14,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from typing import Any, Optional
 
-from ..schema import ABSENT, Checks
+from ..schema import ABSENT, Checks, rng
 
 
 @dataclass
@@ -206,19 +206,19 @@ class BudgetConfig:
     """How long to train and evaluate (presets: smoke, quick, paper). Steps are batched env steps."""
 
     name: str = "quick"
-    episodes: int = 20  # Z
-    episode_steps: int = 200  # T (sets env.episode_steps)
-    init_random_frames: int = 1000  # uniform-random actions before the actor acts (frames)
-    eval_channels: int = 64  # held-out channel set size (and the online pool size)
-    eval_refine_steps: int = 200  # T at evaluation: policy steps from the initial action per channel
-    eval_seed_offset: int = 10_000  # held-out channels use seed + this (never the training stream)
-    checkpoint_interval: int = 1000  # env steps between checkpoints (and one at the end)
-    checkpoint_replay_max_gib: float = 1.0  # replay agents: the buffer goes to replay.pt (exact resume) up to this size
-    max_seconds: Optional[float] = None  # wall-clock cap on training (then evaluate and finish)
-    num_threads: int = 1  # torch intra-op CPU threads (0 = torch's default); small nets are fastest on 1
+    episodes: int = field(default=20, metadata=rng(lo=1, integer=True))  # Z
+    episode_steps: int = field(default=200, metadata=rng(lo=1, integer=True))  # T (sets env.episode_steps)
+    init_random_frames: int = field(default=1000, metadata=rng(lo=0, integer=True))  # uniform-random actions before the actor acts (frames)
+    eval_channels: int = field(default=64, metadata=rng(lo=1, integer=True))  # held-out channel set size (and the online pool size)
+    eval_refine_steps: int = field(default=200, metadata=rng(lo=1, integer=True))  # T at evaluation: policy steps from the initial action per channel
+    eval_seed_offset: int = field(default=10_000, metadata=rng(lo=0, hi=2**62, integer=True, hi_text="2**62"))  # held-out channels use seed + this (never the training stream)
+    checkpoint_interval: int = field(default=1000, metadata=rng(lo=1, integer=True))  # env steps between checkpoints (and one at the end)
+    checkpoint_replay_max_gib: float = field(default=1.0, metadata=rng(lo=0, inf=True, note="0 = never save the replay buffer"))  # replay agents: the buffer goes to replay.pt (exact resume) up to this size
+    max_seconds: Optional[float] = field(default=None, metadata=rng(lo=0, none=True, inf=True, note="0 = no cap"))  # wall-clock cap on training (then evaluate and finish)
+    num_threads: int = field(default=1, metadata=rng(lo=0, integer=True))  # torch intra-op CPU threads (0 = torch's default); small nets are fastest on 1
     # Policy + refinement: k iterations of a classical solver from the policy's single action, reported beside
     # the same k iterations from one random start (the equal-time classical yardstick). 0 = off.
-    eval_polish_iters: int = 10
+    eval_polish_iters: int = field(default=10, metadata=rng(lo=0, integer=True))
     eval_polish_solver: str = "ao"  # ao | rcg
 
 
@@ -246,11 +246,7 @@ def check_agent(c: Checks) -> None:
             c.warn(f"agent.{name}", f"{value:g} > 1 is an unusually large learning rate")
     c.number("agent.min_lr", lo=0)
     c.number("agent.grad_clip", lo=0, note="0 = off")
-    mode = c.value("agent.lr_decay_mode")
-    if algorithm in ("ddpg", "td3") and mode != "inverse_time":
-        c.number("agent.lr_decay", lo=0, hi=1, hi_open=True)
-    else:
-        c.number("agent.lr_decay", lo=0)
+    check_lr_decay(c, replay=algorithm in ("ddpg", "td3"))
     c.number("agent.gamma", lo=0, hi=1)
     c.number("agent.tau", lo=0, hi=1, lo_open=True)
     c.number("agent.buffer_size", lo=1, integer=True)
@@ -270,6 +266,15 @@ def check_agent(c: Checks) -> None:
     c.number("agent.noise_clip", lo=0)
     c.number("agent.policy_delay", lo=1, integer=True)
     check_compile(c)
+
+
+def check_lr_decay(c: Checks, *, replay: bool) -> None:
+    """``agent.lr_decay`` = lambda: >= 0 under ``inverse_time`` (mu_0 / (1 + lambda t)) and for the critic-free
+    learner; in [0, 1) for the replay agents' (1 - lambda) factor (per_step / per_episode / weight_decay)."""
+    if replay and c.value("agent.lr_decay_mode") != "inverse_time":
+        c.number("agent.lr_decay", lo=0, hi=1, hi_open=True)
+    else:
+        c.number("agent.lr_decay", lo=0)
 
 
 def check_compile(c: Checks) -> None:

@@ -13,7 +13,7 @@ batch handed to :meth:`Agent.on_collected`, instead of the critic's Q).
 from __future__ import annotations
 
 import copy
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, fields
 
 import torch
 from tensordict import TensorDict, TensorDictBase
@@ -24,7 +24,8 @@ from torchrl.modules import AdditiveGaussianModule, OrnsteinUhlenbeckProcessModu
 from torchrl.objectives import DDPGLoss, SoftUpdate
 
 from ..envs import unwrap
-from .config import COMPILE_MODES
+from ..schema import Checks
+from .config import check_agent, check_lr_decay
 from .config import DDPGConfig as AgentConfig
 from .config import MLPConfig as NetworkConfig
 from .networks import FeasibleProjection, fit_whitening, make_actor, make_critic
@@ -46,11 +47,7 @@ class LRSchedule:
     def __init__(self, optimizers: list[torch.optim.Optimizer], mode: str, decay: float, min_lr: float):
         if mode not in LR_DECAY_MODES:
             raise ValueError(f"agent.lr_decay_mode: expected one of {list(LR_DECAY_MODES)}, got {mode!r}")
-        if mode == "inverse_time":
-            if not decay >= 0.0:
-                raise ValueError(f"agent.lr_decay: expected lambda >= 0 for lr_decay_mode=inverse_time, got {decay}")
-        elif not 0.0 <= decay < 1.0:
-            raise ValueError(f"agent.lr_decay: expected 0 <= lambda < 1, got {decay}")
+        check_lr_decay(Checks({"agent": {"lr_decay_mode": mode, "lr_decay": decay}}), replay=True)
         self.optimizers, self.mode, self.factor, self.min_lr = optimizers, mode, 1.0 - decay, min_lr
         self.decay = decay
         self.initial = [[group["lr"] for group in opt.param_groups] for opt in optimizers]  # mu_0 per group
@@ -375,24 +372,12 @@ def _trainable(params) -> list[torch.Tensor]:
 
 
 def validate_agent_config(cfg: AgentConfig) -> None:
-    checks = [
-        (0.0 <= cfg.gamma <= 1.0, "agent.gamma: expected 0 <= gamma <= 1"),
-        (cfg.actor_lr > 0 and cfg.critic_lr > 0, "agent.actor_lr / agent.critic_lr: must be > 0"),
-        (0.0 < cfg.tau <= 1.0, "agent.tau: expected 0 < tau <= 1"),
-        (cfg.buffer_size >= cfg.batch_size >= 1, "agent.buffer_size >= agent.batch_size >= 1 required"),
-        (cfg.updates_per_batch >= 0, "agent.updates_per_batch: must be >= 0"),
-        (cfg.target_update_interval >= 1, "agent.target_update_interval: must be >= 1"),
-        (cfg.exploration in ("gaussian", "ou"), f"agent.exploration: expected gaussian or ou, got {cfg.exploration!r}"),
-        (cfg.exploration_sigma_init >= 0 and cfg.exploration_sigma_end >= 0, "agent.exploration_sigma_*: must be >= 0"),
-        (cfg.actor_gradient in ACTOR_GRADIENTS,
-         f"agent.actor_gradient: expected one of {list(ACTOR_GRADIENTS)}, got {cfg.actor_gradient!r}"),
-        (isinstance(cfg.compile, bool), f"agent.compile: expected true or false, got {cfg.compile!r}"),
-        (cfg.compile_mode in COMPILE_MODES,
-         f"agent.compile_mode: expected one of {list(COMPILE_MODES)}, got {cfg.compile_mode!r}"),
-    ]
-    for ok, msg in checks:
-        if not ok:
-            raise ValueError(msg)
+    """The agent's ranges (:func:`ris_thz.agents.config.check_agent`, the rules the apps check) and its choices."""
+    check_agent(Checks({"agent": {f.name: getattr(cfg, f.name) for f in fields(cfg)}}))
+    if cfg.exploration not in ("gaussian", "ou"):
+        raise ValueError(f"agent.exploration: expected gaussian or ou, got {cfg.exploration!r}")
+    if cfg.actor_gradient not in ACTOR_GRADIENTS:
+        raise ValueError(f"agent.actor_gradient: expected one of {list(ACTOR_GRADIENTS)}, got {cfg.actor_gradient!r}")
 
 
 def feasible_projection(agent_cfg: AgentConfig, env) -> FeasibleProjection | None:

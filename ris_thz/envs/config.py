@@ -7,8 +7,10 @@ that names the offending keys (``env.init``, ``users``, ...).
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Optional
+
+from ..schema import SEED_MAX, rng
 
 ACTION_MODES = ("full", "phases")
 PHASES_PRECODERS = ("zf_wf", "zf", "rzf", "mrt", "wmmse", "method1", "method2")  # and wmmse<T> (T unrolled steps)
@@ -94,18 +96,19 @@ class EnvConfig:
     action_mode: str = "auto"
     phases_precoder: str = "auto"
     init: str = "random"
-    reward_penalty: float = 0.0
+    reward_penalty: float = field(default=0.0, metadata=rng(lo=0))
     channel_process: str = "static"
-    correlation: float = 0.99
+    correlation: float = field(default=0.99, metadata=rng(lo=0, hi=1))
     observation: str = "full"
     normalization: str = "observation_norm"
-    norm_samples: int = 1024
-    norm_seed: Optional[int] = None
+    norm_samples: int = field(default=1024, metadata=rng(lo=1, integer=True))
+    norm_seed: Optional[int] = field(default=None, metadata=rng(lo=0, hi=SEED_MAX, integer=True, none=True,
+                                                                 hi_text="2**63 - 1"))
     norm_stats_path: Optional[str] = None
-    vecnorm_decay: float = 0.999
+    vecnorm_decay: float = field(default=0.999, metadata=rng(lo=0, hi=1, lo_open=True, hi_open=True))
     layout: str = "blocks"
     residual: bool = False
-    residual_scale: float = 0.1
+    residual_scale: float = field(default=0.1, metadata=rng(lo=0, lo_open=True))
     keep_state: bool = False
     check_actions: bool = True
     fused_features: bool = True

@@ -77,6 +77,7 @@ from ..channel.ris_hardware import IDEAL
 from ..channel.wideband import subcarriers_of
 from ..system import (cascaded_channel, feasible_phases, hop_factors, normalize_power, random_phases, subcarrier_mean,
                       throughput_bps, tie_phases, user_rates)
+from ..schema import Checks
 from .config import EnvConfig, resolve_auto
 from .layout import features_to_complex
 from .solvers import initial_action, precoder_for_phases, random_precoder
@@ -163,10 +164,7 @@ def validate_env_config(cfg: EnvConfig, *, antennas: int, users: int, num_hops: 
             raise ValueError(f"env.{key}: expected one of {list(allowed)}, got {value!r}")
     if int(cfg.episode_steps) < 1:
         raise ValueError(f"env.episode_steps: must be >= 1, got {cfg.episode_steps}")
-    if cfg.reward_penalty < 0:
-        raise ValueError(f"env.reward_penalty: must be >= 0, got {cfg.reward_penalty}")
-    if not 0.0 <= cfg.correlation <= 1.0:
-        raise ValueError(f"env.correlation: must lie in [0, 1], got {cfg.correlation}")
+    Checks({"env": {f.name: getattr(cfg, f.name) for f in dataclasses.fields(EnvConfig)}}).fields(EnvConfig, "env")
     if cfg.init == "method1" and users > antennas:
         raise ValueError(
             f"env.init=method1 needs users <= antennas (SVD null space per user), got users K={users} > "
