@@ -5,18 +5,9 @@ defaults:
   - override hydra/help: evaluate  # --help: the preset groups and the short keys (make docs writes it)
   - _self_
 
-hop: 2            # I, as `make train` (a checkpoint= run needs its own sizes)
-users: 4
-antennas: 8
-ris_elements: 64
-tx_power_w: 10.0
-rician_k: 1.0
-distance: 10.0
+# The short keys (hop, users, ...) and their defaults: ris_thz.config.PaperKnobs, as for train (a checkpoint=
+# run needs its own sizes: pass the training run's hop, users, ...).
 seed: 1234        # held-out channel seed (training uses `seed`)
-device: cpu
-csi_nmse: 0.0     # CSI error NMSE, linear (0 = perfect CSI; 0.01 = -20 dB); csi.model=gaussian|cascaded
-phase_bits: 0     # b-bit RIS phases (0 = continuous, the paper); scenario.phase_bits
-ris_amplitude: ideal  # ideal (|theta| = 1) | practical (Abeywickrama et al. 2020); scenario.ris_beta_min / _phi_rad / _alpha
 num_channels: 256
 
 hydra:

@@ -14,19 +14,7 @@ defaults:
   - _self_
   - override network: paper   # the agent preset brings network=small; the figures use the paper's networks
 
-hop: 2            # I
-users: 4          # K
-antennas: 8       # M
-ris_elements: 64  # N_i
-tx_power_w: 10.0  # P_t [W]
-rician_k: 1.0     # K_H = K_g = K_w
-distance: 10.0    # d [m]
-lr: 1.0e-3        # mu_a = mu_c
-seed: 0
-device: cpu
-csi_nmse: 0.0     # CSI error NMSE, linear (0 = perfect CSI; 0.01 = -20 dB); csi.model=gaussian|cascaded
-phase_bits: 0     # b-bit RIS phases (0 = continuous, the paper); scenario.phase_bits
-ris_amplitude: ideal  # ideal (|theta| = 1) | practical (Abeywickrama et al. 2020); scenario.ris_beta_min / _phi_rad / _alpha
+# The short keys (hop, users, ..., seed, device) and their defaults: ris_thz.config.PaperKnobs, as for train.
 mode: online      # DRL runs learn on the evaluation channel set itself (ris_thz.train docstring)
 num_envs: null    # B: null -> 64 (heldout) or budget.eval_channels (online: env b serves channel b)
 eval_schemes: []  # the figures solve the classical schemes themselves, on the same channels

@@ -57,15 +57,15 @@ class PaperKnobs:
     ris_elements: int = 64  # N_i
     tx_power_w: float = 10.0  # P_t
     rician_k: float = 1.0  # K_H = K_g = K_w
-    distance: float = 10.0  # d in m
-    phase_bits: int = 0  # b-bit RIS phases (0 = continuous); scenario.phase_bits
-    ris_amplitude: str = "ideal"  # ideal (|theta| = 1) | practical (Abeywickrama et al. 2020); scenario.ris_amplitude
+    distance: float = 10.0  # d in m (the held-out evaluation distance)
+    phase_bits: int = 0  # b-bit RIS phases (0 = continuous, the paper); scenario.phase_bits
+    ris_amplitude: str = "ideal"  # ideal (|theta| = 1) | practical (Abeywickrama et al. 2020); scenario.ris_beta_min / _phi_rad / _alpha
     subcarriers: int = 1  # S OFDM subcarriers across the bandwidth (1 = narrowband, the paper); scenario.subcarriers
     ris_ttd: bool = False  # true-time-delay RIS elements (no beam squint; subcarriers > 1); scenario.ris_ttd
     lr: float = 1e-3  # mu_a = mu_c
     seed: int = 0
     device: str = "cpu"  # cpu | cuda | cuda:N
-    csi_nmse: float = 0.0  # CSI error NMSE, linear (0 = perfect CSI); csi.nmse (ris_thz.channel.csi)
+    csi_nmse: float = 0.0  # CSI error NMSE, linear (0 = perfect CSI; 0.01 = -20 dB); csi.nmse, csi.model=gaussian|cascaded (ris_thz.channel.csi)
 
 
 def csi_default() -> CSIConfig:

@@ -25,15 +25,15 @@ template: |-
     ris_elements      64        N_i
     tx_power_w        10.0      P_t
     rician_k          1.0       K_H = K_g = K_w
-    distance          10.0      d in m
-    phase_bits        0         b-bit RIS phases (0 = continuous); scenario.phase_bits
+    distance          10.0      d in m (the held-out evaluation distance)
+    phase_bits        0         b-bit RIS phases (0 = continuous, the paper); scenario.phase_bits
     ris_amplitude     ideal     ideal (|theta| = 1) | practical (Abeywickrama et al. 2020)
     subcarriers       1         S OFDM subcarriers across the bandwidth (1 = narrowband, the paper)
     ris_ttd           false     true-time-delay RIS elements (no beam squint; subcarriers > 1)
     lr                0.001     mu_a = mu_c
     seed              0
     device            cpu       cpu | cuda | cuda:N
-    csi_nmse          0.0       CSI error NMSE, linear (0 = perfect CSI)
+    csi_nmse          0.0       CSI error NMSE, linear (0 = perfect CSI; 0.01 = -20 dB)
 
   Other top-level keys:
     mode              online    heldout (train on fresh channels, evaluate on unseen ones) | online
