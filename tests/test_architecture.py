@@ -1,6 +1,7 @@
 """The dependency direction of the package, kept by a test (AST over ris_thz/, no imports executed):
 
-    channel -> system -> beamforming | envs -> agents -> config -> evaluation -> training -> experiments -> apps
+    channel -> system -> beamforming | envs -> agents -> preflight -> config | validation -> evaluation -> training
+    -> experiments -> apps
 
 (``config`` holds the schemas of every group and the effective-config rules, so it sits above the layers whose
 dataclasses it collects.)
