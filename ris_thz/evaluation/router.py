@@ -7,7 +7,6 @@ from __future__ import annotations
 import time
 
 import torch
-from omegaconf import DictConfig, OmegaConf
 
 from ..agents.router import RouterPolicy, as_router_config
 from ..beamforming.base import composite_channel, normalise
@@ -19,8 +18,10 @@ Tensor = torch.Tensor
 
 
 def is_network(cfg) -> bool:
-    """Whether the run's scenario is a RIS network (``scenario.kind=network``)."""
-    return str(OmegaConf.select(cfg, "scenario.kind", default="") or "") == "network"
+    """Whether the run's scenario is a RIS network (``scenario.kind=network``); ``cfg``: any mapping (a composed
+    config or a checkpoint's plain dict)."""
+    scenario = cfg.get("scenario") or {}
+    return str(scenario.get("kind", "") or "") == "network"
 
 
 
@@ -88,13 +89,14 @@ def network_summary(*, label: str, channels: Channels, seed: int, power: float, 
     return summary
 
 
-def load_router(checkpoint, device) -> tuple[RouterPolicy, DictConfig]:
-    """(the trained router in eval mode, its run config) from a checkpoint or run dir."""
+def load_router(checkpoint, device) -> tuple[RouterPolicy, dict]:
+    """(the trained router in eval mode, its run config as the checkpoint's plain dict) from a checkpoint or run
+    dir."""
     from ..checkpoint import load_checkpoint
 
     state = load_checkpoint(checkpoint, map_location=device)
-    cfg = OmegaConf.create(state["config"])
-    actor = RouterPolicy(as_router_config(OmegaConf.to_container(cfg.network, resolve=True))).to(device)
+    cfg = state["config"]  # resolved when it was saved
+    actor = RouterPolicy(as_router_config(cfg["network"])).to(device)
     actor.load_state_dict(state["agent"]["actor"])
     actor.eval()
     return actor, cfg
@@ -110,7 +112,7 @@ def router_checkpoint_action(checkpoint, channels: Channels, *, device, timing: 
     if not is_network(cfg):
         raise ValueError("checkpoint: not a learned router (its scenario is a RIS chain) for these network channels")
     load_ms = 1e3 * (time.perf_counter() - t0)
-    out = router_action(actor, channels.to(device), power=tx_power_w(as_scenario_config(cfg.scenario)),
+    out = router_action(actor, channels.to(device), power=tx_power_w(as_scenario_config(cfg["scenario"])),
                         timing=timing)
     if timing is not None:
         timing["load_ms"] = load_ms
