@@ -182,3 +182,5 @@ def test_the_test_tree_mirrors_the_package():
             assert folder[0] in layers | TEST_ONLY_FOLDERS, f"{path}: tests/{folder[0]}/ mirrors no layer of ris_thz"
         assert "issue" not in path.stem and "hardening" not in path.stem, path
     assert {p.name for p in TESTS.glob("test_*.py")} <= {"test_architecture.py", "test_docs.py", "test_packaging.py"}
+    names = [p.name for p in TESTS.rglob("test_*.py")]
+    assert len(names) == len(set(names)), "two test files share a name: pytest imports them as one module"
