@@ -12,7 +12,7 @@ The env step itself is :func:`step_and_maybe_reset` where :func:`fast_step_ok` a
 ``_step``, the transforms' ``_step``, TorchRL's ``step_mdp`` key moves and its ``maybe_reset`` -- what
 ``EnvBase.step_and_maybe_reset`` does for this env -- without its generic wrapping (shape assertions, inverse
 transforms that are identities here, done-key completion that finds every key present, partial-step handling):
-at B = 1 that wrapping cost about half as much as ``RISEnv._step``.
+at B = 1 that wrapping cost ~0.5 ms of a ~3 ms env step (thread CPU time).
 
 The carrier (the next step's input, as TorchRL names it) is ``_carrier``, which a checkpoint stores
 (:func:`ris_thz.training.resume.carrier_state`).
@@ -24,14 +24,14 @@ from collections.abc import Iterator
 
 import torch
 from tensordict import TensorDictBase
-from torchrl.envs import EnvBase, TransformedEnv
+from torchrl.envs import TransformedEnv
 from torchrl.envs.utils import ExplorationType, set_exploration_type
 
 
 def fast_step_ok(env) -> bool:
     """True when :func:`step_and_maybe_reset` gives exactly ``env.step_and_maybe_reset``: a
     :class:`~ris_thz.envs.RISEnv` (its ``_step`` emits every done key in its spec's shape and reads only
-    ``"action"``), optionally under a ``TransformedEnv`` whose transforms have no inverse keys, with no type
+    ``"action"``), optionally under a plain ``TransformedEnv`` whose transforms have no inverse keys, with no type
     checks, no native auto-reset and no compiled step."""
     from ..envs.ris_env import RISEnv  # noqa: PLC0415
 
@@ -42,7 +42,7 @@ def fast_step_ok(env) -> bool:
         if e.__dict__.get("_torchrl_native_autoreset", False) or e.__dict__.get("_compiled_step_and_maybe_reset"):
             return False
     if isinstance(env, TransformedEnv):
-        if type(env).step_and_maybe_reset is not EnvBase.step_and_maybe_reset:
+        if type(env) is not TransformedEnv:  # a subclass may step differently
             return False
         transforms = list(getattr(env.transform, "transforms", [env.transform]))
         if any(list(t.in_keys_inv or []) or list(t.out_keys_inv or []) for t in transforms):
