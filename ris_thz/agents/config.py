@@ -112,7 +112,9 @@ class AgentBase:
 
 @dataclass
 class DDPGConfig(AgentBase):
-    """DDPG hyper-parameters (paper Table I). ``actor_lr``/``critic_lr`` default to the top-level ``lr``.
+    """DDPG hyper-parameters: the defaults of ``agent=ddpg`` (the preset adds only ``actor_lr = critic_lr = lr``,
+    the top-level key); ``agent=ddpg_paper`` lists what the paper's Table I changes (beta = 0.99, tau = 1e-3,
+    W = 16, the exploration schedule, the full action).
 
     ``lr_decay_mode`` interprets the paper's mu^(t) = lambda mu^(t-1) with lambda = 0.005, which taken
     literally makes the learning rate vanish after one step:
@@ -138,19 +140,19 @@ class DDPGConfig(AgentBase):
     gamma: float = 0.0  # beta in the paper (0.99); 0 treats the task as the contextual bandit it is
     actor_lr: float = 1e-3  # mu_a
     critic_lr: float = 1e-3  # mu_c
-    tau: float = 1e-3  # tau_a = tau_c (Table I uses the same value; one SoftUpdate)
+    tau: float = 5e-3  # tau_a = tau_c (one SoftUpdate; Table I: 1e-3)
     lr_decay: float = 0.005  # lambda_a = lambda_c
     lr_decay_mode: str = "per_episode"  # per_episode | per_step | weight_decay | inverse_time | none
     min_lr: float = 1e-5  # floor for the decayed learning rates
     buffer_size: int = 100_000  # D (transitions)
     replay_channel_table: bool = True  # store the static channel features once per env and episode (same numbers, ~1/30 the memory)
-    batch_size: int = 16  # W
+    batch_size: int = 256  # W (Table I: 16)
     target_update_interval: int = 1  # U (updates between soft target updates)
     updates_per_batch: int = 1  # gradient updates per collected env step (all num_envs frames)
     exploration: str = "gaussian"  # gaussian | ou
-    exploration_sigma_init: float = 0.2
-    exploration_sigma_end: float = 0.01
-    exploration_annealing_frames: int = 100_000  # frames (env steps x num_envs)
+    exploration_sigma_init: float = 0.3  # Gaussian exploration noise, annealed linearly (Table I: 0.2 -> 0.01 over 1e5)
+    exploration_sigma_end: float = 0.02
+    exploration_annealing_frames: int = 200_000  # frames (env steps x num_envs)
     grad_clip: float = 0.0  # 0 = off; max global grad norm otherwise
     reward_scale: float = 1.0  # the critic regresses reward_scale * r (metrics report raw sum rates)
     eval_noise_sigma: float = 0.0  # Gaussian noise on the actor's reals during evaluation refinement (0 = deterministic)
@@ -161,6 +163,8 @@ class DDPGConfig(AgentBase):
     # sota-implementations/ddpg does with cfg.compile.compile. Off by default: the first updates pay the compile.
     compile: bool = False
     compile_mode: Optional[str] = None  # torch.compile mode: null (torch's default) | reduce-overhead (CUDA graphs on CUDA) | max-autotune | ...
+    # the env keys the agent sets: phases actions, F by zf_wf when K <= M, else rzf (auto: resolved by ris_thz.train)
+    env_overrides: dict[str, Any] = field(default_factory=lambda: {"action_mode": "phases", "phases_precoder": "auto"})
 
 
 AgentConfig = DDPGConfig  # the default agent
@@ -172,6 +176,7 @@ class TD3Config(DDPGConfig):
     delayed actor / target updates (TorchRL ``TD3Loss``; the delay is applied in the training loop).
     ``target_update_interval`` is not used: the targets move with every (delayed) actor step."""
 
+    name: str = "td3"
     algorithm: str = "td3"
     num_qvalue_nets: int = 2  # passed explicitly (some TorchRL docs state another default)
     policy_noise: float = 0.2  # target policy smoothing noise (in the actor's [-1, 1] reals)
