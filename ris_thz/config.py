@@ -30,6 +30,7 @@ from omegaconf import II, MISSING, DictConfig, OmegaConf, open_dict
 from .agents.config import AGENT_SCHEMAS, NETWORK_SCHEMAS, BudgetConfig
 from .channel.config import ScenarioConfig
 from .channel.csi import CSI_MODELS, CSIConfig
+from .channel.network import check_network_distances
 from .envs.config import EnvConfig, resolve_auto
 from .rundir import conf_dir
 
@@ -111,7 +112,7 @@ class TrainConfig(PaperKnobs):
 class EvaluateConfig(PaperKnobs):
     scenario: ScenarioConfig = MISSING
     csi: CSIConfig = field(default_factory=csi_default)  # every scheme designs on the estimate, scored on the truth
-    schemes: list[str] = field(default_factory=lambda: ["zf_no_ris", "zf_wf", "method2", "ao", "rcg"])
+    schemes: list[str] = II("default_schemes:${scenario.kind}")  # default: the scenario kind's (chain: these; scenario.kind=network: wmmse_no_ris, fixed_chain, route_single, route)
     num_channels: int = 256
     distances: list[float] = field(default_factory=list)  # empty -> [distance]
     solver_options: dict[str, Any] = field(default_factory=dict)  # per scheme: {ao: {max_iters: 500}}
@@ -119,6 +120,20 @@ class EvaluateConfig(PaperKnobs):
     batch_size: int = 256  # channels solved at once
     out_dir: Optional[str] = None
     overwrite: bool = False  # true: replace the results in out_dir (default: such a dir is refused)
+
+
+CHAIN_SCHEMES = ("zf_no_ris", "zf_wf", "method2", "ao", "rcg")  # evaluate's default schemes on a RIS chain
+
+
+def default_schemes(kind: str) -> list[str]:
+    """Evaluate's ``schemes`` unless given: the network solvers for ``scenario.kind=network``
+    (:data:`ris_thz.beamforming.routing.NETWORK_DEFAULT_SCHEMES`; the chain solvers are refused there), else
+    :data:`CHAIN_SCHEMES`."""
+    if kind == "network":
+        from .beamforming.routing import NETWORK_DEFAULT_SCHEMES
+
+        return list(NETWORK_DEFAULT_SCHEMES)
+    return list(CHAIN_SCHEMES)
 
 
 def resolve_device(device: str) -> torch.device:
@@ -588,6 +603,7 @@ def validate_train_config(cfg: DictConfig) -> None:
     _check_knobs(c, train=True)
     _check_scenario(c)
     c.number("num_envs", lo=1, integer=True, none=True)
+    check_network_distances(cfg.scenario, "distance_range", cfg.get("distance_range"))
     _check_distance_range(c)
     _check_users_range(c)
     for name in ("episodes", "episode_steps", "eval_channels", "eval_refine_steps", "checkpoint_interval"):
@@ -764,6 +780,7 @@ def validate_evaluate_config(cfg: DictConfig, policy_schemes: tuple[str, ...] = 
     for d in distances if isinstance(distances, list) else []:
         if isinstance(d, bool) or not isinstance(d, (int, float)) or not math.isfinite(d) or d <= 0:
             raise ValueError(f"distances: every distance must be a finite number > 0 (m), got {d!r}")
+    check_network_distances(cfg.scenario, "distances", distances)
     if c.value("scenario.kind") != "iid":
         lo, why = min_distance_m(c)
         for d in distances if isinstance(distances, list) else []:
@@ -925,6 +942,8 @@ def register_configs() -> None:
     # a resumed Optuna search numbers its jobs from its study's next trial (ris_thz.hpo.prepare_study)
     if not OmegaConf.has_resolver("hpo_job_number"):
         OmegaConf.register_new_resolver("hpo_job_number", hpo_job_number)
+    if not OmegaConf.has_resolver("default_schemes"):  # evaluate's schemes follow the scenario kind
+        OmegaConf.register_new_resolver("default_schemes", default_schemes)
     cs = ConfigStore.instance()
     cs.store(name="train_schema", node=TrainConfig)
     cs.store(name="evaluate_schema", node=EvaluateConfig)

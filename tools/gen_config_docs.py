@@ -360,7 +360,10 @@ def top_level_rows(ranges: Ranges):
         for app in APPS:
             if app in owners[key]:
                 node = composed[app]._get_node(key)
-                defaults[app] = fmt_value(node._value() if node is not None else None)
+                if node is not None and node._is_interpolation():  # a resolver default: its value in this app
+                    defaults[app] = fmt_value(OmegaConf.to_container(composed[app], resolve=True)[key])
+                else:
+                    defaults[app] = fmt_value(node._value() if node is not None else None)
         base = text = helps.get(key, "")
         notes = {app: yaml_help[app][key] for app in APPS if yaml_help[app].get(key)}
         for app in APPS:

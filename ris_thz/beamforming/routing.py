@@ -41,6 +41,8 @@ from .rcg import riemannian_ascent
 from .wmmse import wmmse
 
 Tensor = torch.Tensor
+# evaluate's default schemes on scenario.kind=network (route_exhaustive, the reference, is for small graphs only)
+NETWORK_DEFAULT_SCHEMES = ("wmmse_no_ris", "fixed_chain", "route_single", "route")
 
 
 def _links(problem: Problem):

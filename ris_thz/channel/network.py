@@ -42,6 +42,7 @@ from __future__ import annotations
 import dataclasses
 import math
 from dataclasses import dataclass, field
+from collections.abc import Sequence
 from typing import List
 
 import torch
@@ -113,6 +114,62 @@ def validate_network(cfg) -> None:
     for key, value, allowed in (("small_scale", cfg.small_scale, "rician"), ("subcarriers", cfg.subcarriers, 1)):
         if value != allowed:
             raise ValueError(f"{key}: must be {allowed!r} with kind=network, got {value!r}")
+    check_unread_by_network(cfg)
+
+
+# What a network never reads (the chain's keys): R = network.num_ris RISs replace the chain's I = num_hops, and
+# each user's route (0 .. max_bounces RISs) replaces the hop count.
+NETWORK_UNREAD = {"num_hops": "the network has scenario.network.num_ris RISs and every user its own route of up "
+                              "to scenario.network.max_bounces of them"}
+# The chain's placement keys: read by layout=chain only (network_layout -> scenario_layout).
+CHAIN_LAYOUT_KEYS = ("placement", "disk_diameter_m", "layout_seed", "ris_offset_m", "ends_offset_m", "ris_facing",
+                     "ris_tilt_deg")
+
+
+def reads_distance(cfg) -> bool:
+    """Whether a network scenario reads ``distance_m`` (d): as the centre of the users' disk
+    (``user_layout=cluster``) or to place the RISs of ``layout=chain``; ``cell`` users ignore it."""
+    return network_of(cfg).layout == "chain" or cfg.user_layout != "cell"
+
+
+def network_unread_fields(cfg) -> dict[str, str]:
+    """Scenario field -> why ``kind=network`` ignores it, for this deployment (module doc)."""
+    out = dict(NETWORK_UNREAD)
+    if network_of(cfg).layout != "chain":
+        out.update({k: "it places the RISs of network.layout=chain only" for k in CHAIN_LAYOUT_KEYS})
+    if not reads_distance(cfg):
+        out["distance_m"] = (f"the users are drawn over the cell, x in [cell_min_m, cell_max_m] = "
+                             f"[{cfg.cell_min_m:g}, {cfg.cell_max_m:g}] m")
+    return out
+
+
+def check_unread_by_network(cfg) -> None:
+    """A scenario key that ``kind=network`` ignores must keep its default (so no user gets numbers for a setting
+    that was silently dropped); ValueError naming the first one that differs. The defaults that are always
+    present (``hop`` = 2, ``distance`` = 10 m through the presets) pass unread."""
+    from .config import ScenarioConfig
+
+    for name, why in network_unread_fields(cfg).items():
+        f = ScenarioConfig.__dataclass_fields__[name]
+        default = f.default if f.default is not dataclasses.MISSING else f.default_factory()
+        if getattr(cfg, name) != default:
+            raise ValueError(f"{name}: has no effect for kind=network ({why}); drop the override, got "
+                             f"{getattr(cfg, name)!r}")
+
+
+def check_network_distances(scenario, key: str, values) -> None:
+    """``distances`` (evaluate) / ``distance_range`` (train) sweep d, which a network with ``cell`` users does not
+    read (:func:`reads_distance`): refused there (ValueError naming ``key``); no-op for other kinds."""
+    if scenario.kind != "network" or not isinstance(values, Sequence) or not values:
+        return
+    from .config import as_scenario_config
+
+    scenario = as_scenario_config(scenario)
+    if reads_distance(scenario):
+        return
+    raise ValueError(f"{key}: has no effect for scenario.kind=network with user_layout=cell (the users are drawn "
+                     f"over the cell, x in [{scenario.cell_min_m:g}, {scenario.cell_max_m:g}] m); drop it, got "
+                     f"{list(values)!r}")
 
 
 def _unit(v: Tensor) -> Tensor:

@@ -101,6 +101,9 @@ TRAIN_BAD = [
     (["scenario.absorption.model=none", "scenario.frequency_hz=1e3"], "scenario.frequency_hz",
      "must be a finite number in [1e9, 1e13] (Hz, 1 GHz .. 10 THz), got 1000.0"),
     (["env.norm_stats_path=/nonexistent/x.pt"], "env.norm_stats_path", "the directory '/nonexistent' does not exist"),
+    (["scenario=paper_network", "distance_range=[2,20]"], "distance_range", "has no effect for "
+     "scenario.kind=network with user_layout=cell"),
+    (["scenario=paper_network", "hop=1"], "hop", "has no effect for kind=network"),
 ]
 EVALUATE_BAD = [
     (["seed=-1"], "seed", "must be an integer in [0, 2**63 - 1], got -1"),
@@ -138,6 +141,18 @@ EVALUATE_BAD = [
     (["scenario.user_spread_m=0", "distances=[0.05]"], "distances", ">= 0.1 (m; the per-element near-field model"),
     (["scenario.noise_figure_db=-1e300"], "scenario.noise_figure_db", "in [-100, 100]"),
     (["scenario.tx_power_w=1e7"], "scenario.tx_power_w", "must be a finite number <= 1e6"),
+    # a RIS network: the chain's keys that it does not read are refused, not silently dropped
+    (["scenario=paper_network", "hop=3"], "hop", "has no effect for kind=network (the network has "
+     "scenario.network.num_ris RISs"),
+    (["scenario=paper_network", "distance=5"], "distance", "has no effect for kind=network (the users are drawn "
+     "over the cell"),
+    (["scenario=paper_network", "distances=[5,10]"], "distances", "has no effect for scenario.kind=network with "
+     "user_layout=cell"),
+    (["scenario=paper_network", "scenario.placement=ends"], "scenario.placement",
+     "it places the RISs of network.layout=chain only"),
+    (["scenario=paper_network", "scenario.ris_tilt_deg=10"], "scenario.ris_tilt_deg",
+     "it places the RISs of network.layout=chain only"),
+    (["scenario=paper_network", "schemes=[ao]"], "schemes", "'ao' designs a RIS chain"),
 ]
 # the sample that also runs as real subprocesses (one interpreter start each)
 SUBPROCESS_SAMPLE = [
@@ -279,8 +294,8 @@ def test_physical_ranges_keep_every_preset_and_figure_valid():
         for scenario in sorted(p.stem for p in (Path(CONF_DIR) / "scenario").glob("*.yaml")):
             if scenario == "file":  # needs a channel-set file and has no distance (tests/channel/test_io.py)
                 continue
-            distances = {"iid": "[]", "paper_network": "[5,10,20]"}.get(scenario, "[1,2,5,10,20]")  # network: the
-            # users' disk (user_spread_m = 3.5 m) must lie in front of the BS
+            distances = {"iid": "[]", "paper_network": "[]"}.get(scenario, "[1,2,5,10,20]")  # network: cell users,
+            # no distance to sweep (distances are refused there)
             validate_evaluate_config(compose("evaluate", overrides=[f"scenario={scenario}", f"distances={distances}"]))
         for overrides in (["tx_power_w=1e6", "csi_nmse=100", "scenario.noise_figure_db=100", "distances=[1]"],
                           ["scenario=paper_ends", "distances=[0.5]", "scenario.noise_figure_db=-100",

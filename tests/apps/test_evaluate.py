@@ -107,3 +107,19 @@ def test_the_sumrate_gnn_checkpoint_loads_in_evaluate_and_matches_its_single_act
     by = {s["scheme"]: s for s in evaluate(cfg, tmp_path / "eval")["summary"]}
     assert set(by) == {"zf_wf", "sumrate_heldout"} and by["sumrate_heldout"]["n"] == 8
     assert abs(by["sumrate_heldout"]["mean_sum_rate"] - summary["policy_single_action"]["mean_sum_rate"]) < 1e-5
+
+
+def test_the_default_schemes_follow_the_scenario_kind(tmp_path):
+    """``schemes`` unset: the chain's solvers on a chain, the network's on ``scenario.kind=network`` (where the
+    chain's are refused), so the plain ``evaluate scenario=paper_network`` runs; a given list wins."""
+    from ris_thz.beamforming.routing import NETWORK_DEFAULT_SCHEMES
+    from ris_thz.config import CHAIN_SCHEMES
+
+    assert list(compose_eval([]).schemes) == list(CHAIN_SCHEMES)
+    assert list(compose_eval(["scenario=paper_network", "schemes=[route]"]).schemes) == ["route"]
+    cfg = compose_eval(["scenario=paper_network", "num_channels=1", "users=2", "antennas=4", "ris_elements=16",
+                        "+solver_options.route.refine_iters=5", "+solver_options.fixed_chain.refine_iters=5"])
+    assert list(cfg.schemes) == list(NETWORK_DEFAULT_SCHEMES)
+    evaluate(cfg, tmp_path)
+    summary = json.loads((tmp_path / "summary.json").read_text())["summary"]
+    assert sorted(s["scheme"] for s in summary) == sorted(NETWORK_DEFAULT_SCHEMES)

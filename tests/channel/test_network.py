@@ -179,7 +179,7 @@ def test_network_channel_equals_the_sum_over_walks(K, M, seed):
 def test_fixed_chain_is_todays_chain_bit_for_bit(hops, placement, K):
     chain = ScenarioConfig(num_hops=hops, users=K, antennas=4, ris_elements=16, placement=placement,
                            extra_loss_db=3.0, blockage_probability=0.3)
-    net = dataclasses.replace(chain, kind="network",
+    net = dataclasses.replace(chain, kind="network", num_hops=ScenarioConfig().num_hops,  # a network reads R only
                               network=NetworkConfig(layout="chain", num_ris=hops, links="chain", max_bounces=hops))
     a = sample_channels(chain, 5, generator=make_generator(7))
     b = sample_channels(net, 5, generator=make_generator(7))

@@ -32,7 +32,7 @@ template: |-
   Other top-level keys:
     out_dir           null      default: Hydra's run dir
     overwrite         false     true: replace the run in out_dir (default: such a dir is refused)
-    schemes           [zf_no_ris, zf_wf, meth…
+    schemes           [zf_no_ris, zf_wf, meth… default: the scenario kind's (chain: these
     num_channels      256
     distances         []        empty -> [distance]
     solver_options    {}        per scheme: {ao: {max_iters: 500}}
