@@ -29,7 +29,7 @@ from omegaconf import MISSING
 
 from ..config import TrainConfig
 
-KINDS = ("distance", "steps", "cdf", "wideband")  # wideband: ris_thz.experiments.wideband
+KINDS = ("distance", "steps", "cdf", "wideband", "routing")  # wideband / routing: ris_thz.experiments.<kind>
 SCALES = ("smoke", "quick", "paper")
 
 
@@ -93,6 +93,8 @@ class FigureConfig:
     # kind=wideband only: bandwidths_ghz, subcarriers, distances, ref_distance, ref_bandwidth_ghz,
     # ris_elements, wideband_iters, wmmse_iters, extra_starts (ris_thz.experiments.wideband.DEFAULTS)
     wideband: dict[str, Any] = field(default_factory=dict)
+    # kind=routing only: num_ris, learner, range_edges_m (ris_thz.experiments.routing.DEFAULTS)
+    routing: dict[str, Any] = field(default_factory=dict)
 
 
 @dataclass

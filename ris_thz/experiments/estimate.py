@@ -13,7 +13,9 @@ is walked and its work counted:
   ``num_envs`` frames, ``agent.updates_per_batch`` updates after ``budget.init_random_frames``) per seed (steps /
   cdf figures) or per distance (``figure.drl_method=drl``), its random-search reference with as many tries as it
   took env steps, and its refinement;
-* ``wideband``: ``fig_wideband``'s centre AO and every design per (panel, bandwidth, distance / N_i) point.
+* ``wideband``: ``fig_wideband``'s centre AO and every design per (panel, bandwidth, distance / N_i) point;
+* ``solve`` of a routing figure (``fig_routing``): every curve's scheme on ``figure.num_channels`` network channels
+  at every R of ``figure.routing.num_ris`` (the learned curve only with a learner).
 
 ``estimate=true`` then *measures* the unit cost of every distinct kind of work at its real setting on this
 machine (the real functions: ``run_schemes``, ``train_policy`` / ``run_drl`` with a few updates / steps,
@@ -161,6 +163,8 @@ def figure_parts(name: str, scale: str, cli_overrides: list[str] = (), est: "Est
     parts.append(Part(name, -1, "(figure)", "(composition)", "", [compose_work(2 + 2 * n_panels + 2 * has_policy, est)]))
     if fig.kind == "wideband":
         return parts + wideband_parts(name, plan, est)
+    if fig.kind == "routing":
+        return parts + routing_parts(name, plan, est)
     for task in plan.tasks:
         curve = task.curve
         work: list[Work] = []
@@ -317,6 +321,34 @@ def wideband_parts(name: str, plan, est: "Estimator") -> list[Part]:
         work.append(compose_work((panel.label not in seen) + (curve.method == runner.POLICY), est))
         seen.add(panel.label)
         parts.append(Part(name, part, panel.label, curve.label, str(curve.method), work))
+    return parts
+
+
+def routing_parts(name: str, plan, est: "Estimator") -> list[Part]:
+    """``fig_routing``: per curve one solve of its scheme on ``figure.num_channels`` channels at every R
+    (:func:`ris_thz.experiments.routing.run_routing_figure`); no work for the learned curve without a learner."""
+    from . import routing as rt
+
+    fig = plan.cfg.figure
+    s = rt.settings(fig)
+    n = int(fig.num_channels)
+    options = OmegaConf.to_container(fig.solver_options, resolve=True) if fig.solver_options else {}
+    parts = []
+    for task in plan.tasks:
+        curve = task.curve
+        work: list[Work] = []
+        if curve.method != rt.LEARNED or s["learner"]:
+            pcfg = runner.compose(task.overrides)
+            opts = dict(options.get(str(curve.method), {}) or {})
+            setting = {k: v for k, v in _setting(pcfg).items() if k != "I"}  # a network reads R, not I
+            for R in s["num_ris"]:
+                key = _key("routing", str(curve.method), setting, R, opts, float(pcfg.tx_power_w), n)
+                work.append(Work("solve", f"{curve.method} R={R} {_text(setting)} {json.dumps(opts) if opts else ''}"
+                                 .strip(), key, calls=1, units=n, unit="channel", batch=n,
+                                 measure=lambda R=R, m=str(curve.method), c=pcfg, o=opts: est.measure_routing(
+                                     c, m, R, o, n)))
+            work.append(compose_work(1, est))
+        parts.append(Part(name, task.part, task.panel.label, curve.label, str(curve.method), work))
     return parts
 
 
@@ -620,6 +652,26 @@ class Estimator:
                            **({"extra_starts": tuple(int(x) for x in ps["extra_starts"])} if method == "wideband"
                               else {}), **wb.METHODS[method])
             return time.perf_counter() - t0
+
+        return fit_sizes(run, n, cap_s=self.cap_s)
+
+
+    # -- fig_routing
+    def measure_routing(self, pcfg: DictConfig, method: str, num_ris: int, options: dict, n: int) -> Cost:
+        """A routing curve's scheme at R = ``num_ris``: the held-out draw and the per-user rows, as
+        :func:`ris_thz.experiments.routing.run_routing_figure` computes them."""
+        from ..channel.config import as_scenario_config
+        from ..config import resolve_device
+        from ..evaluation import heldout_channels, heldout_seed
+        from . import routing as rt
+
+        device = resolve_device(pcfg.device)
+        sc = rt.with_ris(as_scenario_config(pcfg.scenario), num_ris)
+        seed = heldout_seed(pcfg)
+
+        def run(b: int) -> float:
+            return _timed(lambda: rt.scheme_rows(heldout_channels(sc, b, seed, device), method, sc, seed, options),
+                          device)
 
         return fit_sizes(run, n, cap_s=self.cap_s)
 

@@ -290,7 +290,15 @@ def plot_wideband(meta: dict, rows: list[dict], path: Path) -> Path:
     return plot_wideband_figure(meta, rows, path)
 
 
-PLOTTERS = {"distance": plot_distance, "steps": plot_steps, "cdf": plot_cdf, "wideband": plot_wideband}
+def plot_routing(meta: dict, rows: list[dict], path: Path) -> Path:
+    """``kind: routing``: :func:`ris_thz.experiments.routing.plot_routing_figure`."""
+    from .routing import plot_routing_figure
+
+    return plot_routing_figure(meta, rows, path)
+
+
+PLOTTERS = {"distance": plot_distance, "steps": plot_steps, "cdf": plot_cdf, "wideband": plot_wideband,
+            "routing": plot_routing}
 
 
 def plot_figure(fig_dir: Path) -> Path:

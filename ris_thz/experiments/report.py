@@ -513,12 +513,20 @@ def wideband_table_lines(meta: dict, rows: list[dict]) -> list[str]:
     return table_lines(meta, rows)
 
 
+def assess_routing(meta: dict, rows: list[dict]) -> list[dict]:
+    """fig_routing: :func:`ris_thz.experiments.routing.assess_routing`."""
+    from .routing import assess_routing as assess
+
+    return assess(meta, rows)
+
+
 ASSESSORS: dict[str, Callable] = {
     "fig_comparison": lambda m, r: assess_comparison(m, r) + assess_no_ris_baselines(m, r),
     "fig_settings": assess_settings, "fig_power": assess_power,
     "fig_cdf": assess_cdf, "fig_rician": lambda m, r: _with_regime(assess_rician(m, r)), "fig_lr": assess_lr,
     "fig_hardware": assess_hardware,
     "fig_wideband": lambda m, r: assess_wideband(m, r),
+    "fig_routing": lambda m, r: assess_routing(m, r),
 }
 
 
@@ -640,7 +648,7 @@ def figure_section(fig_dir: Path) -> tuple[str, list[dict]]:
                      f"{spec['num_channels']} channels per distance")
     else:
         drl_line += f"; seeds {spec['seeds']}, {spec['num_channels']} online channels"
-    if spec["kind"] not in ("distance", "wideband") or any(c.get("method") == "drl" for c in curves):
+    if spec["kind"] not in ("distance", "wideband", "routing") or any(c.get("method") == "drl" for c in curves):
         lines.append(drl_line)
     if spec["kind"] == "distance" and uses_policy(meta):
         lines.append(policy_line(meta))
@@ -655,6 +663,10 @@ def figure_section(fig_dir: Path) -> tuple[str, list[dict]]:
         lines += [f"| {c['panel']} | {c['curve']} | {c['text']} |" for c in coverage_rows(meta, rows)]
     if spec["kind"] == "wideband":  # throughput / range table per bandwidth and N_i
         lines += wideband_table_lines(meta, rows)
+    if spec["kind"] == "routing":  # coverage / range / hops per R
+        from .routing import table_lines as routing_table_lines
+
+        lines += routing_table_lines(meta, rows)
     claims = ASSESSORS.get(name, lambda m, r: [])(meta, rows)
     lines += ["", "**Paper's claims vs ours**", "", "| claim (paper) | ours (measured) | verdict |", "|---|---|---|"]
     lines += [f"| {c['claim']} | {c['ours']} | **{c['verdict']}** |" for c in claims]

@@ -46,7 +46,8 @@ from ..evaluation import heldout_channels, heldout_seed, run_schemes, scheme_row
 from ..rundir import atomic_path, write_json_atomic, write_text_atomic
 from .config import KINDS
 
-CSV_NAMES = {"distance": "results.csv", "steps": "curves.csv", "cdf": "samples.csv", "wideband": "wideband.csv"}
+CSV_NAMES = {"distance": "results.csv", "steps": "curves.csv", "cdf": "samples.csv", "wideband": "wideband.csv",
+             "routing": "routing.csv"}
 CSV_FIELDS = {
     "distance": ["panel", "curve", "method", "distance_m", "channel", "sum_rate", "throughput_gbps",
                  "solve_time_ms"],
@@ -54,6 +55,8 @@ CSV_FIELDS = {
     "cdf": ["panel", "curve", "seed", "step", "average_reward"],
     "wideband": ["panel", "curve", "method", "sweep", "bandwidth_ghz", "ris_elements", "distance_m", "channel",
                  "sum_rate", "throughput_gbps", "solve_time_ms"],  # = ris_thz.experiments.wideband.CSV_FIELDS
+    "routing": ["panel", "curve", "method", "num_ris", "channel", "user", "throughput_gbps", "hops", "route", "x_m",
+                "y_m", "distance_m", "solve_time_ms"],  # = ris_thz.experiments.routing.CSV_FIELDS
 }
 TRAIN_KEYS = tuple(f.name for f in dataclasses.fields(TrainConfig))  # what a DRL run keeps of a figure config
 
@@ -158,7 +161,7 @@ def write_csv(path: Path, fields: list[str], rows: list[dict]) -> None:
 
 def read_csv(path: Path) -> list[dict]:
     """Rows of one of our CSVs with numbers converted back (labels stay strings)."""
-    text_fields = {"panel", "curve", "method", "sweep"}  # sweep: fig_wideband's
+    text_fields = {"panel", "curve", "method", "sweep", "route"}  # sweep: fig_wideband's; route: fig_routing's
     with open(path, newline="") as fh:
         return [{k: (v if k in text_fields else float(v)) for k, v in row.items()} for row in csv.DictReader(fh)]
 
@@ -361,6 +364,10 @@ def count_units(fig) -> int:
         from .wideband import count_units as wideband_units
 
         return wideband_units(fig, tasks(fig))
+    if fig.kind == "routing":
+        from .routing import count_units as routing_units
+
+        return routing_units(fig, tasks(fig))
     n = 0
     for _, _, curve in tasks(fig):
         if fig.kind == "distance":
@@ -442,6 +449,10 @@ def run_figure(name: str, scale: str, out_root: Path, cli_overrides: list[str] =
     with tqdm(total=count_units(fig), desc=name, disable=not progress, dynamic_ncols=True) as bar:
         if fig.kind == "distance":
             rows = run_distance(plan, out, bar)
+        elif fig.kind == "routing":
+            from .routing import run_routing_figure
+
+            rows = run_routing_figure(plan, out, bar, compose, save_point_config)
         else:
             rows = run_training_curves(plan, out, bar) if fig.kind != "wideband" else run_wideband_figure(
                 base, cfg, out, bar, pbase)
@@ -469,9 +480,12 @@ def run_wideband_figure(base: list[str], cfg: DictConfig, out: Path, bar, pbase:
 
 
 def plot_scenarios(base: list[str], cfg: DictConfig, out: Path) -> None:
-    """A top view per panel, at the figure's largest RIS count and hop number (its first RIS curve)."""
+    """A top view per panel, at the figure's largest RIS count and hop number (its first RIS curve); a routing
+    figure draws its deployments itself."""
     from ..channel.plot import plot_scenario
 
+    if cfg.figure.kind == "routing":
+        return
     for panel in cfg.figure.panels:
         curve = max(panel.curves, key=lambda c: sum(o.startswith("hop=") and o != "hop=0" for o in c.overrides))
         pc = compose(list(base) + list(panel.overrides) + list(curve.overrides))

@@ -175,27 +175,3 @@ def test_wmmse_without_ris_serves_the_direct_links_only():
     chain = sample_channels(ScenarioConfig(num_hops=0, users=3, antennas=4), 4, generator=make_generator(0))
     assert torch.allclose(solve("wmmse_no_ris", chain, power=10.0).sum_rate, solve("wmmse", chain, power=10.0).sum_rate,
                           rtol=1e-3)
-
-
-def test_coverage_rows_are_the_solvers_user_rates(tmp_path):
-    from ris_thz.experiments import routing as cov
-
-    opts = {"route": {"refine_iters": 10}, "fixed_chain": {"refine_iters": 10}}
-    kept = {}
-    rows = cov.coverage_rows(2, 2, seed=5, solver_options=opts, keep=kept, users=3, antennas=4, elements=16)
-    assert len(rows) == len(cov.SCHEMES) * 2 * 3
-    ch = sample_channels(cov.network_scenario(2, users=3, antennas=4, elements=16), 2, generator=make_generator(5))
-    for scheme in ("route", "wmmse_no_ris"):
-        bf = solve(scheme, ch, power=10.0, seed=5, **opts.get(scheme, {}))
-        mine = torch.tensor([[r["throughput_gbps"] for r in rows if r["scheme"] == scheme and r["channel"] == b]
-                             for b in range(2)], dtype=torch.float64)
-        assert torch.allclose(mine.sum(-1), bf.sum_rate.double() * 12.0, rtol=1e-4)
-    table = {(e["num_ris"], e["scheme"]): e for e in cov.summary(rows)}
-    share = sum(r["throughput_gbps"] >= 1.0 for r in rows if r["scheme"] == "route") / 6
-    assert table[(2, "route")]["coverage"] == pytest.approx(share)
-    assert sum(table[(2, "route")]["hops"].values()) == 6
-    cov.write_csv(tmp_path / "c.csv", rows)
-    pytest.importorskip("matplotlib")
-    assert cov.plot_routing(cov.summary(rows), kept, tmp_path / "c.png").stat().st_size > 0
-    assert kept["routes"]["route"].shape == (2, 3, 2)
-    assert (tmp_path / "c.csv").read_text().splitlines()[0].split(",") == cov.FIELDS

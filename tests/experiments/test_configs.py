@@ -12,7 +12,7 @@ PAPER_FIGURES = known_figures()  # discovered from conf/experiment/fig_*.yaml
 
 
 def test_the_six_figures_exist_and_each_has_an_assessor():
-    assert len(PAPER_FIGURES) == 8  # the paper's six, fig_hardware and fig_wideband
+    assert len(PAPER_FIGURES) == 9  # the paper's six, fig_hardware, fig_wideband and fig_routing
     assert sorted(ASSESSORS) == PAPER_FIGURES  # every figure's claims are judged in REPORT.md
 
 

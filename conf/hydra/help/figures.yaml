@@ -15,7 +15,7 @@ template: |-
     budget          paper, quick*, smoke
     env             default*
     logger          csv*, tensorboard, wandb
-    +experiment     fig_cdf, fig_comparison, fig_hardware, fig_lr, fig_power, fig_rician, fig_settings, fig_wideband, huang2020, iid_literature
+    +experiment     fig_cdf, fig_comparison, fig_hardware, fig_lr, fig_power, fig_rician, fig_routing, fig_settings, fig_wideband, huang2020, iid_literature
     hydra/launcher  local, parallel, ray_cluster, slurm
 
   Short keys (the paper's symbols; default, then meaning):
