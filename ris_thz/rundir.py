@@ -64,6 +64,16 @@ def write_json_atomic(path: str | Path, obj: Any) -> None:
     write_text_atomic(path, json.dumps(obj, indent=2, sort_keys=False, default=str) + "\n")
 
 
+def write_csv(path: str | Path, fields: list[str], rows: list[dict]) -> None:
+    """``rows`` as a CSV with the columns ``fields`` (other keys ignored), written atomically."""
+    import csv
+
+    with atomic_path(Path(path)) as tmp, open(tmp, "w", newline="") as fh:
+        writer = csv.DictWriter(fh, fieldnames=fields, extrasaction="ignore")
+        writer.writeheader()
+        writer.writerows(rows)
+
+
 def git_commit() -> str:
     """The checkout's commit (with ``-dirty`` if it has uncommitted changes), or ``unknown``."""
     if not in_checkout():  # an installed wheel: a git repo around site-packages is not this code's commit

@@ -147,10 +147,9 @@ def check_unread_by_network(cfg) -> None:
     """A scenario key that ``kind=network`` ignores must keep its default (so no user gets numbers for a setting
     that was silently dropped); ValueError naming the first one that differs. The defaults that are always
     present (``hop`` = 2, ``distance`` = 10 m through the presets) pass unread."""
-    from .config import ScenarioConfig
-
+    fields = {f.name: f for f in dataclasses.fields(cfg)}  # cfg: a ScenarioConfig
     for name, why in network_unread_fields(cfg).items():
-        f = ScenarioConfig.__dataclass_fields__[name]
+        f = fields[name]
         default = f.default if f.default is not dataclasses.MISSING else f.default_factory()
         if getattr(cfg, name) != default:
             raise ValueError(f"{name}: has no effect for kind=network ({why}); drop the override, got "
@@ -160,13 +159,8 @@ def check_unread_by_network(cfg) -> None:
 def check_network_distances(scenario, key: str, values) -> None:
     """``distances`` (evaluate) / ``distance_range`` (train) sweep d, which a network with ``cell`` users does not
     read (:func:`reads_distance`): refused there (ValueError naming ``key``); no-op for other kinds."""
-    if scenario.kind != "network" or not isinstance(values, Sequence) or not values:
-        return
-    from .config import as_scenario_config
-
-    scenario = as_scenario_config(scenario)
-    if reads_distance(scenario):
-        return
+    if scenario.kind != "network" or not isinstance(values, Sequence) or not values or reads_distance(scenario):
+        return  # (a ScenarioConfig or the composed scenario node)
     raise ValueError(f"{key}: has no effect for scenario.kind=network with user_layout=cell (the users are drawn "
                      f"over the cell, x in [{scenario.cell_min_m:g}, {scenario.cell_max_m:g}] m); drop it, got "
                      f"{list(values)!r}")

@@ -673,7 +673,9 @@ class Estimator:
             return _timed(lambda: rt.scheme_rows(heldout_channels(sc, b, seed, device), method, sc, seed, options),
                           device)
 
-        return fit_sizes(run, n, cap_s=self.cap_s)
+        # from the real batch (or 8 of it) up: the cost is per-iteration overhead, nearly flat in the batch, so a
+        # sample of 2 channels scaled by n / 2 would overstate it several fold
+        return fit_sizes(run, n, first=min(n, 8), cap_s=self.cap_s)
 
 
 # ---- the table -----------------------------------------------------------------------------------------------

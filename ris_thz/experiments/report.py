@@ -514,10 +514,42 @@ def wideband_table_lines(meta: dict, rows: list[dict]) -> list[str]:
 
 
 def assess_routing(meta: dict, rows: list[dict]) -> list[dict]:
-    """fig_routing: :func:`ris_thz.experiments.routing.assess_routing`."""
-    from .routing import assess_routing as assess
+    """fig_routing (:mod:`ris_thz.experiments.routing`), per panel, from the rows: (1) the claim "per-user routing recovers the two-hop advantage the fixed chain
+    loses": holds if at some R >= 2 the routed curve (method ``route``) covers >= :data:`~.routing.COVERAGE_MARGIN` more of
+    the users than the fixed chain *and* >= :data:`~.routing.TWO_HOP_SHARE` of its users are on two-hop routes; partly if
+    it uses two-hop routes that much without that coverage gain; does not hold if it (almost) never routes over
+    two hops (a coverage gain of one-hop routes is then not the claimed mechanism; the numbers say it); (2)
+    "routing never covers fewer users than the fixed chain" (an ordering over R)."""
+    from .routing import COVERAGE_MARGIN, TWO_HOP_SHARE, figure_table, routed_curve
 
-    return assess(meta, rows)
+    table = figure_table(meta, rows)
+    methods = {r["curve"]: r["method"] for r in rows}
+    claims = []
+    for panel in dict.fromkeys(e["panel"] for e in table):
+        items = [e for e in table if e["panel"] == panel]
+        curves = list(dict.fromkeys(e["curve"] for e in items))
+        routed = routed_curve(curves, methods)
+        fixed = next((c for c in curves if methods.get(c) == "fixed_chain"), None)
+        if routed is None or fixed is None:
+            continue
+        by = {(e["curve"], e["num_ris"]): e for e in items}
+        rs = sorted(R for (c, R) in by if c == routed and (fixed, R) in by)
+        gains = {R: by[(routed, R)]["coverage"] - by[(fixed, R)]["coverage"] for R in rs}
+        two = {R: by[(routed, R)]["two_hop_share"] for R in rs}
+        multi = [R for R in rs if R >= 2]
+        both = [R for R in multi if gains[R] >= COVERAGE_MARGIN and two[R] >= TWO_HOP_SHARE]
+        two_hop = [R for R in multi if two[R] >= TWO_HOP_SHARE]  # without them a coverage gain is not the claim's
+        verdict = UNTESTABLE if not multi else HOLDS if both else PARTLY if two_hop else FAILS
+        ours = "; ".join(f"R={R}: coverage {by[(routed, R)]['coverage']:.2f} vs {by[(fixed, R)]['coverage']:.2f} "
+                         f"({100 * gains[R]:+.0f} pts), two-hop routes {100 * two[R]:.0f} % of users"
+                         for R in rs)
+        claims.append({"claim": f"[{panel}] per-user routing recovers the two-hop advantage the fixed chain loses "
+                                f"(>= {100 * COVERAGE_MARGIN:.0f} pts coverage and >= {100 * TWO_HOP_SHARE:.0f} % "
+                                "two-hop routes at some R >= 2)", "ours": ours, "verdict": verdict})
+        ok = sum(gains[R] >= 0 for R in rs)
+        claims.append({"claim": f"[{panel}] routing never covers fewer users than the fixed chain",
+                       "ours": f"{ok} of {len(rs)} R values", "verdict": ordering_verdict(ok, len(rs))})
+    return claims
 
 
 ASSESSORS: dict[str, Callable] = {

@@ -12,7 +12,8 @@ Two entry points share the rows, the summary and the drawing below:
   :func:`run_routing_figure`): every (panel, curve) at every R of ``figure.routing.num_ris`` on the held-out set
   of the panel's network scenario (:func:`ris_thz.evaluation.heldout_channels`, seed ``seed +
   budget.eval_seed_offset``, the same channels for every curve of a panel), ``routing.csv`` + ``deployment.json``,
-  the PNG (:func:`plot_routing_figure`) and the REPORT section (:func:`assess_routing`, :func:`table_lines`).
+  the PNG (:func:`plot_routing_figure`) and the REPORT section (:func:`table_lines`; the verdicts:
+  :func:`ris_thz.experiments.report.assess_routing`).
 
 Per user k its rate R_k (eq. sys_6 summands, on the exact network channel :func:`ris_thz.system.network_channel`)
 times the bandwidth is its throughput; a user is *covered* at >= ``threshold_gbps``. The *1 Gbps range*
@@ -37,8 +38,8 @@ from ..beamforming.base import composite_channel
 from ..beamforming.routing import NETWORK_DEFAULT_SCHEMES
 from ..channel import ScenarioConfig, make_generator, sample_channels
 from ..channel.plot import load_preset, save_figure
+from ..rundir import write_csv, write_json_atomic
 from ..system import user_rates
-from . import runner
 from .coverage import ABOVE, NEVER, coverage_range
 
 SCHEMES = NETWORK_DEFAULT_SCHEMES
@@ -48,7 +49,7 @@ CSV_FIELDS = ["panel", "curve", "method", "num_ris", "channel", "user", "through
               "y_m", "distance_m", "solve_time_ms"]  # the figure's routing.csv (= runner.CSV_FIELDS["routing"])
 LEARNED = "learned_router"  # the method of the "routed (learned)" curve: absent while figure.routing.learner is null
 DEFAULTS = {"num_ris": [1, 2, 4, 8], "learner": None, "range_edges_m": [2.0, 5.0, 8.0, 11.0, 14.0, 17.0, 20.0]}
-# the claim's verdict (assess_routing): routing covers >= COVERAGE_MARGIN more of the users than the fixed chain at
+# the claim's verdict (report.assess_routing): routing covers >= COVERAGE_MARGIN more of the users than the fixed chain at
 # some R >= 2 *and* >= TWO_HOP_SHARE of its users are on two-hop routes there
 COVERAGE_MARGIN = 0.05
 TWO_HOP_SHARE = 0.10
@@ -296,8 +297,6 @@ def run_routing_figure(plan, out: Path, bar, compose, save_point_config) -> list
             rows += new
             bar.update(1)
     suffix = "" if fig.part is None else f".part{fig.part}"
-    from ..rundir import write_json_atomic
-
     write_json_atomic(out / f"deployment.json{suffix}", deployments)
     return rows
 
@@ -317,47 +316,9 @@ def figure_table(meta: dict, rows: list[dict]) -> list[dict]:
     return summary(rows, float(meta["figure"].get("threshold_gbps", 1.0)), s["range_edges_m"], key="curve")
 
 
-def _routed(curves, methods: dict) -> str | None:
+def routed_curve(curves, methods: dict) -> str | None:
+    """The first curve of method ``route`` (the classical router) among ``curves``."""
     return next((c for c in curves if methods.get(c) == "route"), None)
-
-
-def assess_routing(meta: dict, rows: list[dict]) -> list[dict]:
-    """Per panel, from the rows: (1) the claim "per-user routing recovers the two-hop advantage the fixed chain
-    loses": holds if at some R >= 2 the routed curve (method ``route``) covers >= :data:`COVERAGE_MARGIN` more of
-    the users than the fixed chain *and* >= :data:`TWO_HOP_SHARE` of its users are on two-hop routes; partly if
-    it uses two-hop routes that much without that coverage gain; does not hold if it (almost) never routes over
-    two hops (a coverage gain of one-hop routes is then not the claimed mechanism; the numbers say it); (2)
-    "routing never covers fewer users than the fixed chain" (an ordering over R)."""
-    from .report import FAILS, HOLDS, PARTLY, UNTESTABLE, ordering_verdict
-
-    table = figure_table(meta, rows)
-    methods = {r["curve"]: r["method"] for r in rows}
-    claims = []
-    for panel in dict.fromkeys(e["panel"] for e in table):
-        items = [e for e in table if e["panel"] == panel]
-        curves = list(dict.fromkeys(e["curve"] for e in items))
-        routed = _routed(curves, methods)
-        fixed = next((c for c in curves if methods.get(c) == "fixed_chain"), None)
-        if routed is None or fixed is None:
-            continue
-        by = {(e["curve"], e["num_ris"]): e for e in items}
-        rs = sorted(R for (c, R) in by if c == routed and (fixed, R) in by)
-        gains = {R: by[(routed, R)]["coverage"] - by[(fixed, R)]["coverage"] for R in rs}
-        two = {R: by[(routed, R)]["two_hop_share"] for R in rs}
-        multi = [R for R in rs if R >= 2]
-        both = [R for R in multi if gains[R] >= COVERAGE_MARGIN and two[R] >= TWO_HOP_SHARE]
-        two_hop = [R for R in multi if two[R] >= TWO_HOP_SHARE]  # without them a coverage gain is not the claim's
-        verdict = UNTESTABLE if not multi else HOLDS if both else PARTLY if two_hop else FAILS
-        ours = "; ".join(f"R={R}: coverage {by[(routed, R)]['coverage']:.2f} vs {by[(fixed, R)]['coverage']:.2f} "
-                         f"({100 * gains[R]:+.0f} pts), two-hop routes {100 * two[R]:.0f} % of users"
-                         for R in rs)
-        claims.append({"claim": f"[{panel}] per-user routing recovers the two-hop advantage the fixed chain loses "
-                                f"(>= {100 * COVERAGE_MARGIN:.0f} pts coverage and >= {100 * TWO_HOP_SHARE:.0f} % "
-                                "two-hop routes at some R >= 2)", "ours": ours, "verdict": verdict})
-        ok = sum(gains[R] >= 0 for R in rs)
-        claims.append({"claim": f"[{panel}] routing never covers fewer users than the fixed chain",
-                       "ours": f"{ok} of {len(rs)} R values", "verdict": ordering_verdict(ok, len(rs))})
-    return claims
 
 
 def table_lines(meta: dict, rows: list[dict]) -> list[str]:
@@ -405,7 +366,7 @@ def plot_routing_figure(meta: dict, rows: list[dict], path: Path) -> Path:
         draw_vs_ris(axes[i][1], items, "range_plot", "curve", f"{thr:g} Gbps range [m] (median user per bin)")
         draw_hops(axes[i][2], items, "curve")
         top = max(e["num_ris"] for e in items)
-        routed = _routed(list(dict.fromkeys(e["curve"] for e in items)), methods)
+        routed = routed_curve(list(dict.fromkeys(e["curve"] for e in items)), methods)
         users = [r for r in rows if r["panel"] == panel and r["curve"] == routed and int(r["num_ris"]) == top
                  and int(r["channel"]) == 0]
         dep = deps.get(panel, {}).get(str(top))
@@ -430,7 +391,7 @@ def main(argv=None) -> int:
     for R in sorted(args.ris):
         rows += coverage_rows(R, args.channels, args.seed, keep=deployments, users=args.users,
                               antennas=args.antennas, elements=args.elements)
-    runner.write_csv(Path(args.out) / "coverage.csv", FIELDS, rows)
+    write_csv(Path(args.out) / "coverage.csv", FIELDS, rows)
     table = summary(rows)
     plot_routing(table, deployments, rows, Path(args.out) / "coverage.png")
     print(f"{'R':>3} {'scheme':<14} {'coverage >= 1 Gbps':>19} {'sum [Gbps]':>11} {'ms/ch':>8}  hops: users")

@@ -43,7 +43,7 @@ from ..channel import tx_power_w
 from ..channel.config import as_scenario_config
 from ..config import CONF_DIR, TrainConfig, agent_env_keys, resolve_device
 from ..evaluation import heldout_channels, heldout_seed, run_schemes, scheme_rows
-from ..rundir import atomic_path, write_json_atomic, write_text_atomic
+from ..rundir import write_csv, write_json_atomic, write_text_atomic
 from .config import KINDS
 
 CSV_NAMES = {"distance": "results.csv", "steps": "curves.csv", "cdf": "samples.csv", "wideband": "wideband.csv",
@@ -151,14 +151,7 @@ def train_config(cfg: DictConfig, extra: dict[str, Any]) -> DictConfig:
     return tc
 
 
-# ---- CSV helpers ------------------------------------------------------------------------------------
-def write_csv(path: Path, fields: list[str], rows: list[dict]) -> None:
-    with atomic_path(path) as tmp, open(tmp, "w", newline="") as fh:
-        writer = csv.DictWriter(fh, fieldnames=fields, extrasaction="ignore")
-        writer.writeheader()
-        writer.writerows(rows)
-
-
+# ---- CSV helpers (write_csv: ris_thz.rundir) --------------------------------------------------------
 def read_csv(path: Path) -> list[dict]:
     """Rows of one of our CSVs with numbers converted back (labels stay strings)."""
     text_fields = {"panel", "curve", "method", "sweep", "route"}  # sweep: fig_wideband's; route: fig_routing's

@@ -16,7 +16,7 @@ from ris_thz.experiments import estimate as E
 from ris_thz.experiments import routing as rt
 from ris_thz.experiments import runner
 from ris_thz.experiments.coverage import ABOVE, CROSSES, NEVER
-from ris_thz.experiments.report import FAILS, HOLDS, PARTLY, UNTESTABLE
+from ris_thz.experiments.report import FAILS, HOLDS, PARTLY, UNTESTABLE, assess_routing
 
 torch.set_num_threads(1)
 
@@ -97,7 +97,7 @@ def synthetic(covered: dict, two_hop: dict, users: int = 20) -> list[dict]:
 
 
 def claims_of(rows):
-    out = {c["claim"].split("] ", 1)[1].split(" (")[0]: c for c in rt.assess_routing(META, rows)}
+    out = {c["claim"].split("] ", 1)[1].split(" (")[0]: c for c in assess_routing(META, rows)}
     assert len(out) == 2
     return out["per-user routing recovers the two-hop advantage the fixed chain loses"], \
         out["routing never covers fewer users than the fixed chain"]
