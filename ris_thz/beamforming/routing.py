@@ -256,35 +256,61 @@ def route_single(problem: Problem) -> dict:
 POLISH_ITERS = 200  # WMMSE iterations after the ascent (the ascent's own polish is 50)
 
 
-def _refine(problem: Problem, phases: list[Tensor], iters: int, precoder: str) -> dict:
+def _refine(problem: Problem, phases: list[Tensor], iters: int, precoder: str, tol: float = 1e-6,
+            patience: int = 50, polish_iters: int = POLISH_ITERS, ascent_polish: int = 50, lr: float = 0.1,
+            polish_tol: float = 1e-6) -> dict:
     """Joint refinement of phases and precoder on the exact model from ``phases`` (:func:`.rcg.riemannian_ascent`,
-    one start, never below it), then the precoder polished by WMMSE to convergence (:data:`POLISH_ITERS`). No theta = 1 floor: its ZF precoder is
-    singular where a user receives nothing (a user behind an obstacle whom no RIS reaches), which RZF is not."""
+    one start, never below it; it stops after ``patience`` iterations in which no channel gains more than ``tol``
+    relative), then the precoder polished by WMMSE to convergence (at most ``polish_iters``). No theta = 1 floor:
+    its ZF precoder is singular where a user receives nothing (a user behind an obstacle whom no RIS reaches),
+    which RZF is not."""
     out = riemannian_ascent(problem, phases=phases, restarts=1, max_iters=int(iters), precoder=precoder,
-                            theta_one_floor=False)
+                            theta_one_floor=False, tol=float(tol), patience=int(patience),
+                            polish_iters=int(ascent_polish), lr=float(lr))
     h = problem.h_eff(out["phases"])
-    F, history = wmmse(h, 1.0, 1.0, F0=out["F"], max_iters=POLISH_ITERS)  # monotone from the ascent's F
+    F, history = wmmse(h, 1.0, 1.0, F0=out["F"], max_iters=int(polish_iters), tol=float(polish_tol))  # monotone
     better = history[-1] > history[0]
     out["F"] = torch.where(better.view(-1, 1, 1), F, out["F"])
     return out
 
 
-def _check_options(candidates: int, refine_iters: int) -> None:
+def _check_options(candidates: int, refine_iters: int, **more) -> None:
     if int(candidates) < 1:
         raise ValueError(f"candidates: must be >= 1, got {candidates}")
     if int(refine_iters) < 0:
         raise ValueError(f"refine_iters: must be >= 0, got {refine_iters}")
+    for key, value in more.items():  # route's convergence rule: refine_tol, refine_lr > 0; counts >= 0 (>= 1)
+        lo = 1 if key == "refine_patience" else 0
+        if key in ("refine_tol", "refine_lr", "polish_tol") and not (math.isfinite(float(value)) and float(value) > 0):
+            raise ValueError(f"{key}: must be a finite number > 0, got {value}")
+        if key not in ("refine_tol", "refine_lr", "polish_tol") and int(value) < lo:
+            raise ValueError(f"{key}: must be an integer >= {lo}, got {value}")
+
+
+# route's refinement: the ascent's convergence rule (a larger step, stopped when flat), the polish to convergence
+ROUTE_REFINE = {"refine_tol": 1e-4, "refine_patience": 3, "refine_lr": 0.3, "ascent_polish": 0,
+                "polish_iters": POLISH_ITERS, "polish_tol": 1e-6}
 
 
 @register_solver("route", network=True)
-def route(problem: Problem, candidates: int = 4, refine_iters: int = 100, refine_precoder: str = "rzf") -> dict:
+def route(problem: Problem, candidates: int = 4, refine_iters: int = 100, refine_precoder: str = "rzf",
+          refine_tol: float = ROUTE_REFINE["refine_tol"], refine_patience: int = ROUTE_REFINE["refine_patience"],
+          refine_lr: float = ROUTE_REFINE["refine_lr"], polish_iters: int = ROUTE_REFINE["polish_iters"],
+          ascent_polish: int = ROUTE_REFINE["ascent_polish"], polish_tol: float = ROUTE_REFINE["polish_tol"]) -> dict:
     """Multi-user beam routing (module doc): the ``candidates`` best simple paths per user, a path-separated
-    greedy assignment (strongest user first), closed-form phases, then ``refine_iters`` iterations of the joint
-    manifold ascent (``refine_precoder``: rzf, the default, any K and users that receive nothing; joint; zf_wf;
-    auto; :mod:`.rcg`) on the exact model."""
+    greedy assignment (strongest user first), closed-form phases, then the joint manifold ascent (``refine_precoder``:
+    rzf, the default, any K and users that receive nothing; joint; zf_wf; auto; :mod:`.rcg`) on the exact model
+    with a convergence rule: at most ``refine_iters`` iterations of step ``refine_lr``, stopped once
+    ``refine_patience`` iterations in a row raise no channel's sum rate by more than ``refine_tol`` (relative;
+    ``ascent_polish``: WMMSE iterations inside the ascent, none by default), then the WMMSE polish of the precoder
+    to convergence (relative gain < ``polish_tol``, at most ``polish_iters``). One start converges in ~20-45
+    ascent iterations on small graphs, where ``route_exhaustive`` runs its fixed 100 (and 50 + 200 WMMSE) per
+    assignment; the polish stays at convergence because cutting it costs ~2 % of the sum rate at N = 64
+    (docs/beyond-the-paper.md, the RIS network section)."""
     if problem.num_hops == 0:
         return _without_ris(problem)
-    _check_options(candidates, refine_iters)
+    _check_options(candidates, refine_iters, refine_tol=refine_tol, refine_patience=refine_patience,
+                   refine_lr=refine_lr, polish_iters=polish_iters, ascent_polish=ascent_polish, polish_tol=polish_tol)
     gains = LinkGains(_links(problem), problem.batch_size, problem.num_users, problem.w.dtype, problem.w.device)
     B, K, R = gains.log_users.shape
     table = _path_table(simple_paths(R, gains.max_bounces), gains.max_bounces, problem.w.device)
@@ -309,7 +335,8 @@ def route(problem: Problem, candidates: int = 4, refine_iters: int = 100, refine
     routes = torch.where((chosen >= 0).unsqueeze(-1), table[chosen.clamp_min(0)], torch.full_like(table[:1], -1))
     theta = route_phases(gains, routes.unsqueeze(2)).squeeze(2)
     phases = assemble_phases(routes, theta, R)
-    out = _refine(problem, phases, refine_iters, refine_precoder)
+    out = _refine(problem, phases, refine_iters, refine_precoder, refine_tol, refine_patience, polish_iters,
+                  ascent_polish, refine_lr, polish_tol)
     out["info"] = dict(out["info"], **_route_info(routes), candidates=C)
     return out
 

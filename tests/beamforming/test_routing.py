@@ -118,10 +118,9 @@ def small_network(R: int, K: int) -> ScenarioConfig:
 @pytest.mark.parametrize("R, K, speedup", [(3, 2, None), pytest.param(4, 3, 10.0, marks=pytest.mark.slow)])
 def test_route_near_exhaustive_at_a_fraction_of_its_time(R, K, speedup):
     ch = sample_channels(small_network(R, K), 4, generator=make_generator(R * 10 + K))
-    options = dict(refine_iters=60)
-    solve("route", ch[:1], power=10.0, seed=0, **options)  # one-time costs (first SVD, first autograd graph)
-    routed = solve("route", ch, power=10.0, seed=0, **options)
-    reference = solve("route_exhaustive", ch, power=10.0, seed=0, **options)
+    solve("route", ch[:1], power=10.0, seed=0)  # one-time costs (first SVD, first autograd graph)
+    routed = solve("route", ch, power=10.0, seed=0)  # its defaults: the convergence rule
+    reference = solve("route_exhaustive", ch, power=10.0, seed=0, refine_iters=60)  # the test's time: 60 of 100
     ratio = float(routed.sum_rate.mean() / reference.sum_rate.mean())
     speed = reference.solve_time_s / routed.solve_time_s
     print(f"R={R} K={K}: route / exhaustive = {ratio:.4f}, time ratio {speed:.1f}x "
@@ -175,3 +174,16 @@ def test_wmmse_without_ris_serves_the_direct_links_only():
     chain = sample_channels(ScenarioConfig(num_hops=0, users=3, antennas=4), 4, generator=make_generator(0))
     assert torch.allclose(solve("wmmse_no_ris", chain, power=10.0).sum_rate, solve("wmmse", chain, power=10.0).sum_rate,
                           rtol=1e-3)
+
+
+def test_route_stops_by_its_convergence_rule_and_refuses_bad_options():
+    ch = sample_channels(small_network(3, 2), 2, generator=make_generator(1))
+    fast = solve("route", ch, power=10.0, seed=0)
+    assert 0 < fast.iterations < 100  # stopped by refine_tol / refine_patience, not by refine_iters
+    # a rule that never fires runs every iteration and gains at most a little over the early stop
+    full = solve("route", ch, power=10.0, seed=0, refine_tol=1e-12, refine_patience=100, refine_iters=40)
+    assert full.iterations == 40
+    assert bool((fast.sum_rate >= 0.97 * full.sum_rate).all())
+    for key, bad in (("refine_tol", 0.0), ("refine_lr", -1.0), ("refine_patience", 0), ("polish_iters", -1)):
+        with pytest.raises(ValueError, match=f"{key}: must be"):
+            solve("route", ch, power=10.0, **{key: bad})
