@@ -19,6 +19,7 @@ from omegaconf import DictConfig, OmegaConf
 from .channel.ranges import (TX_POWER_MAX_W, TX_POWER_TEXT, check_csi, check_physical, check_ris_hardware_knobs,
                              check_scenario, min_distance_m)
 from .agents.config import BudgetConfig, check_agent, check_network
+from .channel.network import check_network_distances
 from .envs.config import EnvConfig, resolve_auto
 from .schema import ABSENT, Checks
 
@@ -205,6 +206,7 @@ def validate_train_config(cfg: DictConfig) -> None:
     _check_knobs(c, train=True)
     check_scenario(c)
     c.number("num_envs", lo=1, integer=True, none=True)
+    check_network_distances(cfg.scenario, "distance_range", cfg.get("distance_range"))
     _check_distance_range(c)
     _check_users_range(c)
     c.fields(BudgetConfig, "budget")  # the ranges on the budget's fields
@@ -290,6 +292,7 @@ def validate_evaluate_config(cfg: DictConfig, policy_schemes: tuple[str, ...] = 
     for d in distances if isinstance(distances, list) else []:
         if isinstance(d, bool) or not isinstance(d, (int, float)) or not math.isfinite(d) or d <= 0:
             raise ValueError(f"distances: every distance must be a finite number > 0 (m), got {d!r}")
+    check_network_distances(cfg.scenario, "distances", distances)
     if c.value("scenario.kind") != "iid":
         lo, why = min_distance_m(c)
         for d in distances if isinstance(distances, list) else []:

@@ -29,7 +29,7 @@ from omegaconf import MISSING
 
 from ..config import TrainConfig
 
-KINDS = ("distance", "steps", "cdf", "wideband", "raytraced")  # wideband, raytraced: ris_thz.experiments.<kind>
+KINDS = ("distance", "steps", "cdf", "wideband", "raytraced", "routing")  # wideband, raytraced, routing: ris_thz.experiments.<kind>
 SCALES = ("smoke", "quick", "paper")
 
 
@@ -94,6 +94,8 @@ class FigureConfig:
     # ris_elements, wideband_iters, wmmse_iters, extra_starts (ris_thz.experiments.wideband.DEFAULTS)
     wideband: dict[str, Any] = field(default_factory=dict)
     raytraced: dict[str, Any] = field(default_factory=dict)  # kind=raytraced only: start_m, stop_m, positions (ris_thz.experiments.raytraced.DEFAULTS)
+    # kind=routing only: num_ris, learner, range_edges_m (ris_thz.experiments.routing.DEFAULTS)
+    routing: dict[str, Any] = field(default_factory=dict)
 
 
 @dataclass

@@ -520,6 +520,45 @@ def assess_raytraced(meta: dict, rows: list[dict]) -> list[dict]:
     return assess(meta, rows)
 
 
+def assess_routing(meta: dict, rows: list[dict]) -> list[dict]:
+    """fig_routing (:mod:`ris_thz.experiments.routing`), per panel, from the rows: (1) the claim "per-user routing recovers the two-hop advantage the fixed chain
+    loses": holds if at some R >= 2 the routed curve (method ``route``) covers >= :data:`~.routing.COVERAGE_MARGIN` more of
+    the users than the fixed chain *and* >= :data:`~.routing.TWO_HOP_SHARE` of its users are on two-hop routes; partly if
+    it uses two-hop routes that much without that coverage gain; does not hold if it (almost) never routes over
+    two hops (a coverage gain of one-hop routes is then not the claimed mechanism; the numbers say it); (2)
+    "routing never covers fewer users than the fixed chain" (an ordering over R)."""
+    from .routing import COVERAGE_MARGIN, TWO_HOP_SHARE, figure_table, routed_curve
+
+    table = figure_table(meta, rows)
+    methods = {r["curve"]: r["method"] for r in rows}
+    claims = []
+    for panel in dict.fromkeys(e["panel"] for e in table):
+        items = [e for e in table if e["panel"] == panel]
+        curves = list(dict.fromkeys(e["curve"] for e in items))
+        routed = routed_curve(curves, methods)
+        fixed = next((c for c in curves if methods.get(c) == "fixed_chain"), None)
+        if routed is None or fixed is None:
+            continue
+        by = {(e["curve"], e["num_ris"]): e for e in items}
+        rs = sorted(R for (c, R) in by if c == routed and (fixed, R) in by)
+        gains = {R: by[(routed, R)]["coverage"] - by[(fixed, R)]["coverage"] for R in rs}
+        two = {R: by[(routed, R)]["two_hop_share"] for R in rs}
+        multi = [R for R in rs if R >= 2]
+        both = [R for R in multi if gains[R] >= COVERAGE_MARGIN and two[R] >= TWO_HOP_SHARE]
+        two_hop = [R for R in multi if two[R] >= TWO_HOP_SHARE]  # without them a coverage gain is not the claim's
+        verdict = UNTESTABLE if not multi else HOLDS if both else PARTLY if two_hop else FAILS
+        ours = "; ".join(f"R={R}: coverage {by[(routed, R)]['coverage']:.2f} vs {by[(fixed, R)]['coverage']:.2f} "
+                         f"({100 * gains[R]:+.0f} pts), two-hop routes {100 * two[R]:.0f} % of users"
+                         for R in rs)
+        claims.append({"claim": f"[{panel}] per-user routing recovers the two-hop advantage the fixed chain loses "
+                                f"(>= {100 * COVERAGE_MARGIN:.0f} pts coverage and >= {100 * TWO_HOP_SHARE:.0f} % "
+                                "two-hop routes at some R >= 2)", "ours": ours, "verdict": verdict})
+        ok = sum(gains[R] >= 0 for R in rs)
+        claims.append({"claim": f"[{panel}] routing never covers fewer users than the fixed chain",
+                       "ours": f"{ok} of {len(rs)} R values", "verdict": ordering_verdict(ok, len(rs))})
+    return claims
+
+
 ASSESSORS: dict[str, Callable] = {
     "fig_comparison": lambda m, r: assess_comparison(m, r) + assess_no_ris_baselines(m, r),
     "fig_settings": assess_settings, "fig_power": assess_power,
@@ -527,6 +566,7 @@ ASSESSORS: dict[str, Callable] = {
     "fig_hardware": assess_hardware,
     "fig_wideband": lambda m, r: assess_wideband(m, r),
     "fig_raytraced": lambda m, r: assess_raytraced(m, r),
+    "fig_routing": lambda m, r: assess_routing(m, r),
 }
 
 
@@ -648,7 +688,7 @@ def figure_section(fig_dir: Path) -> tuple[str, list[dict]]:
                      f"{spec['num_channels']} channels per distance")
     else:
         drl_line += f"; seeds {spec['seeds']}, {spec['num_channels']} online channels"
-    if spec["kind"] not in ("distance", "wideband", "raytraced") or any(c.get("method") == "drl" for c in curves):
+    if spec["kind"] not in ("distance", "wideband", "raytraced", "routing") or any(c.get("method") == "drl" for c in curves):
         lines.append(drl_line)
     if spec["kind"] == "distance" and uses_policy(meta):
         lines.append(policy_line(meta))
@@ -667,6 +707,10 @@ def figure_section(fig_dir: Path) -> tuple[str, list[dict]]:
         from .raytraced import table_lines as raytraced_table_lines
 
         lines += raytraced_table_lines(meta, rows)
+    if spec["kind"] == "routing":  # coverage / range / hops per R
+        from .routing import table_lines as routing_table_lines
+
+        lines += routing_table_lines(meta, rows)
     claims = ASSESSORS.get(name, lambda m, r: [])(meta, rows)
     lines += ["", "**Paper's claims vs ours**", "", "| claim (paper) | ours (measured) | verdict |", "|---|---|---|"]
     lines += [f"| {c['claim']} | {c['ours']} | **{c['verdict']}** |" for c in claims]

@@ -43,11 +43,12 @@ from ..channel import tx_power_w
 from ..channel.config import as_scenario_config
 from ..config import CONF_DIR, TrainConfig, agent_env_keys, resolve_device
 from ..evaluation import heldout_channels, heldout_seed, run_schemes, scheme_rows
-from ..rundir import atomic_path, write_json_atomic, write_text_atomic
+from ..rundir import write_csv, write_json_atomic, write_text_atomic
 from .config import KINDS
 
 CSV_NAMES = {"distance": "results.csv", "steps": "curves.csv", "cdf": "samples.csv", "wideband": "wideband.csv",
-             "raytraced": "raytraced.csv"}
+             "raytraced": "raytraced.csv",
+             "routing": "routing.csv"}
 CSV_FIELDS = {
     "distance": ["panel", "curve", "method", "distance_m", "channel", "sum_rate", "throughput_gbps",
                  "solve_time_ms"],
@@ -57,6 +58,8 @@ CSV_FIELDS = {
                  "sum_rate", "throughput_gbps", "solve_time_ms"],  # = ris_thz.experiments.wideband.CSV_FIELDS
     "raytraced": ["panel", "curve", "method", "position", "x_m", "y_m", "z_m", "los", "sum_rate", "throughput_gbps",
                   "solve_time_ms"],  # = ris_thz.experiments.raytraced.CSV_FIELDS
+    "routing": ["panel", "curve", "method", "num_ris", "channel", "user", "throughput_gbps", "hops", "route", "x_m",
+                "y_m", "distance_m", "solve_time_ms"],  # = ris_thz.experiments.routing.CSV_FIELDS
 }
 TRAIN_KEYS = tuple(f.name for f in dataclasses.fields(TrainConfig))  # what a DRL run keeps of a figure config
 
@@ -151,17 +154,10 @@ def train_config(cfg: DictConfig, extra: dict[str, Any]) -> DictConfig:
     return tc
 
 
-# ---- CSV helpers ------------------------------------------------------------------------------------
-def write_csv(path: Path, fields: list[str], rows: list[dict]) -> None:
-    with atomic_path(path) as tmp, open(tmp, "w", newline="") as fh:
-        writer = csv.DictWriter(fh, fieldnames=fields, extrasaction="ignore")
-        writer.writeheader()
-        writer.writerows(rows)
-
-
+# ---- CSV helpers (write_csv: ris_thz.rundir) --------------------------------------------------------
 def read_csv(path: Path) -> list[dict]:
     """Rows of one of our CSVs with numbers converted back (labels stay strings)."""
-    text_fields = {"panel", "curve", "method", "sweep"}  # sweep: fig_wideband's
+    text_fields = {"panel", "curve", "method", "sweep", "route"}  # sweep: fig_wideband's; route: fig_routing's
     with open(path, newline="") as fh:
         return [{k: (v if k in text_fields else float(v)) for k, v in row.items()} for row in csv.DictReader(fh)]
 
@@ -366,6 +362,10 @@ def count_units(fig) -> int:
         return wideband_units(fig, tasks(fig))
     if fig.kind == "raytraced":
         return len(tasks(fig))
+    if fig.kind == "routing":
+        from .routing import count_units as routing_units
+
+        return routing_units(fig, tasks(fig))
     n = 0
     for _, _, curve in tasks(fig):
         if fig.kind == "distance":
@@ -452,6 +452,10 @@ def run_figure(name: str, scale: str, out_root: Path, cli_overrides: list[str] =
 
             rows = run_raytraced(plan, out, bar, compose=compose, save_point_config=save_point_config,
                                  write_csv=write_csv)
+        elif fig.kind == "routing":
+            from .routing import run_routing_figure
+
+            rows = run_routing_figure(plan, out, bar, compose, save_point_config)
         else:
             rows = run_training_curves(plan, out, bar) if fig.kind != "wideband" else run_wideband_figure(
                 base, cfg, out, bar, pbase)
@@ -479,9 +483,12 @@ def run_wideband_figure(base: list[str], cfg: DictConfig, out: Path, bar, pbase:
 
 
 def plot_scenarios(base: list[str], cfg: DictConfig, out: Path) -> None:
-    """A top view per panel, at the figure's largest RIS count and hop number (its first RIS curve)."""
+    """A top view per panel, at the figure's largest RIS count and hop number (its first RIS curve); a routing
+    figure draws its deployments itself."""
     from ..channel.plot import plot_scenario
 
+    if cfg.figure.kind == "routing":
+        return
     for panel in cfg.figure.panels:
         curve = max(panel.curves, key=lambda c: sum(o.startswith("hop=") and o != "hop=0" for o in c.overrides))
         pc = compose(list(base) + list(panel.overrides) + list(curve.overrides))

@@ -118,10 +118,9 @@ def small_network(R: int, K: int) -> ScenarioConfig:
 @pytest.mark.parametrize("R, K, speedup", [(3, 2, None), pytest.param(4, 3, 10.0, marks=pytest.mark.slow)])
 def test_route_near_exhaustive_at_a_fraction_of_its_time(R, K, speedup):
     ch = sample_channels(small_network(R, K), 4, generator=make_generator(R * 10 + K))
-    options = dict(refine_iters=60)
-    solve("route", ch[:1], power=10.0, seed=0, **options)  # one-time costs (first SVD, first autograd graph)
-    routed = solve("route", ch, power=10.0, seed=0, **options)
-    reference = solve("route_exhaustive", ch, power=10.0, seed=0, **options)
+    solve("route", ch[:1], power=10.0, seed=0)  # one-time costs (first SVD, first autograd graph)
+    routed = solve("route", ch, power=10.0, seed=0)  # its defaults: the convergence rule
+    reference = solve("route_exhaustive", ch, power=10.0, seed=0, refine_iters=60)  # the test's time: 60 of 100
     ratio = float(routed.sum_rate.mean() / reference.sum_rate.mean())
     speed = reference.solve_time_s / routed.solve_time_s
     print(f"R={R} K={K}: route / exhaustive = {ratio:.4f}, time ratio {speed:.1f}x "
@@ -177,25 +176,14 @@ def test_wmmse_without_ris_serves_the_direct_links_only():
                           rtol=1e-3)
 
 
-def test_coverage_rows_are_the_solvers_user_rates(tmp_path):
-    from ris_thz.experiments import routing as cov
-
-    opts = {"route": {"refine_iters": 10}, "fixed_chain": {"refine_iters": 10}}
-    kept = {}
-    rows = cov.coverage_rows(2, 2, seed=5, solver_options=opts, keep=kept, users=3, antennas=4, elements=16)
-    assert len(rows) == len(cov.SCHEMES) * 2 * 3
-    ch = sample_channels(cov.network_scenario(2, users=3, antennas=4, elements=16), 2, generator=make_generator(5))
-    for scheme in ("route", "wmmse_no_ris"):
-        bf = solve(scheme, ch, power=10.0, seed=5, **opts.get(scheme, {}))
-        mine = torch.tensor([[r["throughput_gbps"] for r in rows if r["scheme"] == scheme and r["channel"] == b]
-                             for b in range(2)], dtype=torch.float64)
-        assert torch.allclose(mine.sum(-1), bf.sum_rate.double() * 12.0, rtol=1e-4)
-    table = {(e["num_ris"], e["scheme"]): e for e in cov.summary(rows)}
-    share = sum(r["throughput_gbps"] >= 1.0 for r in rows if r["scheme"] == "route") / 6
-    assert table[(2, "route")]["coverage"] == pytest.approx(share)
-    assert sum(table[(2, "route")]["hops"].values()) == 6
-    cov.write_csv(tmp_path / "c.csv", rows)
-    pytest.importorskip("matplotlib")
-    assert cov.plot_routing(cov.summary(rows), kept, tmp_path / "c.png").stat().st_size > 0
-    assert kept["routes"]["route"].shape == (2, 3, 2)
-    assert (tmp_path / "c.csv").read_text().splitlines()[0].split(",") == cov.FIELDS
+def test_route_stops_by_its_convergence_rule_and_refuses_bad_options():
+    ch = sample_channels(small_network(3, 2), 2, generator=make_generator(1))
+    fast = solve("route", ch, power=10.0, seed=0)
+    assert 0 < fast.iterations < 100  # stopped by refine_tol / refine_patience, not by refine_iters
+    # a rule that never fires runs every iteration and gains at most a little over the early stop
+    full = solve("route", ch, power=10.0, seed=0, refine_tol=1e-12, refine_patience=100, refine_iters=40)
+    assert full.iterations == 40
+    assert bool((fast.sum_rate >= 0.97 * full.sum_rate).all())
+    for key, bad in (("refine_tol", 0.0), ("refine_lr", -1.0), ("refine_patience", 0), ("polish_iters", -1)):
+        with pytest.raises(ValueError, match=f"{key}: must be"):
+            solve("route", ch, power=10.0, **{key: bad})
