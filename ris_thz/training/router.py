@@ -24,6 +24,7 @@ from ..agents.router import RouterConfig, RouterPolicy, as_router_config, router
 from ..beamforming.base import normalise
 from ..channel import Channels, make_generator, sample_channels, tx_power_w
 from ..channel.config import as_scenario_config
+from ..channel.network import check_network_distances
 from ..evaluation.router import is_network
 from .sumrate import SumRateLearner
 
@@ -73,9 +74,11 @@ def network_defaults(cfg: DictConfig) -> DictConfig:
     as_router_config(OmegaConf.to_container(cfg.network, resolve=True))
     if cfg.get("mode") != "heldout":
         raise ValueError(f"mode: scenario.kind=network trains mode=heldout (fresh channel batches), got {cfg.mode!r}")
-    for key in ("users_range", "distance_range"):
+    check_network_distances(cfg.scenario, "distance_range", cfg.get("distance_range"))  # the rule of the network
+    for key in ("users_range", "distance_range"):  # what remains: the router trains at the scenario's K and layout
         if cfg.get(key) is not None:
-            raise ValueError(f"{key}: must be null with scenario.kind=network (users are drawn anywhere in the cell)")
+            raise ValueError(f"{key}: must be null for the learned router (network=router trains at the scenario's "
+                             f"users and layout), got {OmegaConf.to_container(cfg[key])!r}")
     if "eval_schemes" not in typed:
         with open_dict(cfg):
             cfg.eval_schemes = list(NETWORK_SCHEMES)
