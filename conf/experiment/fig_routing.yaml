@@ -6,7 +6,7 @@
 # view of the largest deployment with its routes (ris_thz.experiments.routing).
 #   python -m ris_thz.figures only=[fig_routing]
 # Every curve of the panel solves the same held-out channels per R (seed + budget.eval_seed_offset).
-# "routed (learned)": the place of a learned router; absent while figure.routing.learner is null.
+# "routed (learned)": the learned router of figure.routing.learner=<run dir> (train scenario=paper_network); absent while null.
 users: 4
 antennas: 8
 ris_elements: 64
@@ -20,7 +20,7 @@ figure:
   threshold_gbps: 1.0
   routing:
     num_ris: [1, 2, 4, 8]
-    learner: null                                 # a learned router (not wired yet): null = its curve is absent
+    learner: null                                 # a router run dir / checkpoint: null = its curve is absent
     range_edges_m: [2.0, 5.0, 8.0, 11.0, 14.0, 17.0, 20.0]   # distance bins of the 1 Gbps range (m)
   solver_options:
     route: {refine_iters: 100}

@@ -78,10 +78,14 @@ def scheme_rows(channels, scheme: str, cfg: ScenarioConfig, seed: int, options: 
     bf = solve(scheme, channels, power=cfg.tx_power_w, seed=int(seed), **(options or {}))
     h = channels.w if bf.info.get("channel") == "direct" else composite_channel(channels, bf.phases)
     gbps = (user_rates(h, bf.F, channels.noise_tensor()) * cfg.bandwidth_hz / 1e9).cpu()  # [B, K]
-    routes = bf.info.get("routes")
     hops = bf.info.get("hops", torch.zeros_like(gbps, dtype=torch.long)).cpu()
+    return user_rows(channels, scheme, gbps, hops, bf.info.get("routes"), 1e3 * bf.time_per_channel_s)
+
+
+def user_rows(channels, scheme: str, gbps, hops, routes, ms: float) -> list[dict]:
+    """One row per channel x user: throughput ``gbps`` [B, K], ``hops`` [B, K] (-1: no assigned route), the
+    ``routes`` [B, K, L] RIS indices or None, position and distance to the BS (m), ``ms`` per channel."""
     pos = channels.network.user_positions.cpu()  # [B, K, 3]
-    ms = 1e3 * bf.time_per_channel_s
     rows = []
     for b in range(gbps.shape[0]):
         for k in range(gbps.shape[1]):
@@ -143,7 +147,8 @@ def summary(rows: list[dict], threshold_gbps: float = 1.0, edges=None, key: str 
     for (panel, name, R), rs in groups.items():
         hops: dict[int, int] = {}
         for r in rs:
-            hops[int(r["hops"])] = hops.get(int(r["hops"]), 0) + 1
+            if int(r["hops"]) >= 0:  # -1: no assigned route (the learned router co-phases every RIS)
+                hops[int(r["hops"])] = hops.get(int(r["hops"]), 0) + 1
         e = {"panel": panel, key: name, "num_ris": R, "users": len(rs),
              "coverage": sum(float(r["throughput_gbps"]) >= threshold_gbps for r in rs) / len(rs),
              "mean_sum_gbps": sum(float(r["throughput_gbps"]) for r in rs) / len({r["channel"] for r in rs}),
@@ -255,10 +260,21 @@ def count_units(fig, task_list) -> int:
 
 
 def learned_router_rows(learner, channels, cfg: ScenarioConfig, seed: int) -> list[dict]:
-    """The place of the "routed (learned)" curve: the rows of :func:`scheme_rows` for a learned router
-    (``figure.routing.learner``) on ``channels``. No learned router is wired into this figure yet: refused."""
-    raise ValueError(f"figure.routing.learner: no learned router is wired into fig_routing yet, got {learner!r}; "
-                     "leave it null (the 'routed (learned)' curve is then absent)")
+    """The "routed (learned)" curve: the rows of :func:`scheme_rows` for the learned router trained in the run
+    ``figure.routing.learner`` (a run dir or checkpoint of ``python -m ris_thz.train scenario=paper_network``),
+    its held-out single action on ``channels`` at that run's P_t (it runs at any R). The router co-phases every
+    RIS instead of assigning routes, so its rows have hops -1 (left out of the hop histogram)."""
+    from ..evaluation.router import router_checkpoint_action
+
+    timing: dict = {}
+    try:
+        _, F, phases = router_checkpoint_action(learner, channels, device=channels.device, timing=timing)
+    except (OSError, KeyError, ValueError) as err:
+        raise ValueError(f"figure.routing.learner: {err}") from None
+    h = composite_channel(channels, phases)
+    gbps = (user_rates(h, F, channels.noise_tensor()) * cfg.bandwidth_hz / 1e9).cpu()
+    return user_rows(channels, LEARNED, gbps, torch.full_like(gbps, -1, dtype=torch.long), None,
+                     timing["inference_ms_per_channel"])
 
 
 def run_routing_figure(plan, out: Path, bar, compose, save_point_config) -> list[dict]:

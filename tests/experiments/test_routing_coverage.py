@@ -50,6 +50,33 @@ def test_coverage_rows_are_the_solvers_user_rates(tmp_path):
     assert rt.plot_routing(rt.summary(rows), kept, rows, tmp_path / "c.png").stat().st_size > 0
 
 
+def test_the_learned_curve_is_the_routers_single_action_on_the_figures_channels(tmp_path):
+    """figure.routing.learner=<run>: the rows are the router's held-out single action (the checkpoint's policy
+    on these channels, as evaluate scores it), one row per user, hops -1 (no assigned route: not in the hop
+    histogram)."""
+    import dataclasses
+
+    from ris_thz.agents.router import RouterConfig, RouterPolicy
+    from ris_thz.checkpoint import save_checkpoint
+    from ris_thz.evaluation.router import router_checkpoint_action
+
+    torch.manual_seed(0)
+    cfg = rt.network_scenario(2, users=3, antennas=4, elements=16)
+    router = RouterConfig(precoder_steps=2, eval_precoder_steps=5)
+    actor = RouterPolicy(router)
+    save_checkpoint(tmp_path / "checkpoint.pt", {"config": {"scenario": dataclasses.asdict(cfg),
+                                                            "network": dataclasses.asdict(router)},
+                                                 "agent": {"actor": actor.state_dict()}})
+    ch = sample_channels(cfg, 2, generator=make_generator(5))
+    rows = rt.learned_router_rows(tmp_path, ch, cfg, 5)
+    rate, _, _ = router_checkpoint_action(tmp_path, ch, device="cpu")
+    mine = torch.tensor([[r["throughput_gbps"] for r in rows if r["channel"] == b] for b in range(2)],
+                        dtype=torch.float64)
+    assert len(rows) == 2 * 3 and {r["hops"] for r in rows} == {-1} and {r["route"] for r in rows} == {""}
+    assert torch.allclose(mine.sum(-1), rate * cfg.bandwidth_hz / 1e9, rtol=1e-5)
+    assert rt.summary(rows)[0]["hops"] == {} and rt.summary(rows)[0]["two_hop_share"] == 0.0
+
+
 def _users(tp_by_distance: dict[float, list[float]]) -> list[dict]:
     return [{"distance_m": d, "throughput_gbps": v} for d, vs in tp_by_distance.items() for v in vs]
 
@@ -134,8 +161,9 @@ def test_the_learned_curve_is_absent_without_a_learner_and_named_in_the_table():
     assert sum(line.startswith(f"| {PANEL} |") for line in lines) == 9  # 3 curves x 3 R
     task_list = [(0, None, type("C", (), {"method": m})) for m in [*CURVES.values(), rt.LEARNED]]
     assert rt.count_units(META["figure"], task_list) == 3 * 3
-    with pytest.raises(ValueError, match="figure.routing.learner: no learned router is wired"):
-        rt.learned_router_rows("runs/x", None, None, 0)
+    with pytest.raises(ValueError, match="figure.routing.learner: "):
+        cfg = rt.network_scenario(1, users=1, antennas=2, elements=4)
+        rt.learned_router_rows("/nonexistent/run", sample_channels(cfg, 1, generator=make_generator(0)), cfg, 0)
     with pytest.raises(ValueError, match="figure.routing.num_ris: must be increasing integers >= 1"):
         rt.settings({"routing": {"num_ris": [4, 2]}})
 
