@@ -55,7 +55,7 @@ bench: $(VENV)/.installed  ## throughput and quality tables (CPU)
 bench-gpu: $(VENV)/.installed  ## short GPU timing script (needs a CUDA torch and a GPU)
 	$(PY) -m benchmarks.gpu $(ARGS)
 
-figures: $(VENV)/.installed  ## the paper's six figures at quick scale, PNG + CSV + REPORT.md
+figures: $(VENV)/.installed  ## the paper's six figures and three beyond it at quick scale, PNG + CSV + REPORT.md
 	$(PY) -m ris_thz.figures $(ARGS)
 
 scenario-plot: $(VENV)/.installed  ## top view of a scenario as PNG

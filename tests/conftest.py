@@ -26,3 +26,21 @@ def memoised_figure_composition():
     with pytest.MonkeyPatch.context() as mp:
         mp.setattr(runner, "compose", figures_compose)
         yield
+
+
+@pytest.fixture(autouse=True)
+def root_logging_restored():
+    """No handler a test added stays on the root logger (and its level is restored): an app run in this process
+    (Hydra's job logging) adds a FileHandler on its run dir's ``<app>.log``, which would stay attached after the
+    test and fail a later test of the same worker that logs once that dir is gone. (pytest's own capture
+    handlers come and go with each test phase.)"""
+    import logging
+
+    root = logging.getLogger()
+    handlers, level = list(root.handlers), root.level
+    yield
+    for handler in root.handlers[:]:
+        if handler not in handlers:
+            root.removeHandler(handler)
+            handler.close()
+    root.setLevel(level)

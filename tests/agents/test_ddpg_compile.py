@@ -86,5 +86,5 @@ def test_compiled_update_cuda_graphs_equal_eager():
 
 @pytest.mark.parametrize("field,value", [("compile", "yes"), ("compile_mode", "fast")])
 def test_bad_compile_settings_are_one_line_errors(field, value):
-    with pytest.raises(ValueError, match=f"agent.{field}: expected"):
+    with pytest.raises(ValueError, match=rf"^agent\.{field}: must be (true or false|null or one of \['default')"):
         _agent(replace(AgentConfig(), **{field: value}), "inductor")

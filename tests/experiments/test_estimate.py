@@ -118,3 +118,14 @@ def test_estimate_modes():
     assert E.parse_mode(False) is None and E.parse_mode(None) is None and E.parse_mode("false") is None
     assert E.parse_mode(True) == "measure" and E.parse_mode("true") == "measure"
     assert E.parse_mode("counts") == "counts"
+
+
+def test_wideband_policies_count_no_polish_as_their_runs_do_none():
+    """A wideband run's summary scores band rates beside the wideband schemes and polishes nothing (training.run),
+    so fig_wideband counts no polish rows; a narrowband distance figure does (its summary's AO polish)."""
+    def kinds(name):
+        result = E.estimate_figures([name], "quick", mode="counts")
+        return {r["kind"] for r in result["rows"]}
+
+    assert "policy_eval" in kinds("fig_wideband") and "polish" not in kinds("fig_wideband")
+    assert "polish" in kinds("fig_power")
