@@ -15,6 +15,7 @@ from dataclasses import dataclass, field
 from typing import Any, Optional
 
 from ..schema import ABSENT, Checks, rng
+from .router import RouterConfig  # the learned router's schema lives beside its code
 
 
 @dataclass
@@ -228,8 +229,6 @@ class BudgetConfig:
 
 
 AGENT_SCHEMAS: dict[str, type] = {"ddpg": DDPGConfig, "td3": TD3Config, "sumrate": SumRateConfig}  # algorithm -> schema (ConfigStore: agent/<key>_schema)
-from .router import RouterConfig  # noqa: E402  (the learned router's schema lives beside its code)
-
 NETWORK_SCHEMAS: dict[str, type] = {"mlp": MLPConfig, "gnn": GNNConfig, "router": RouterConfig}  # kind -> schema (ConfigStore: network/<key>_schema)
 
 

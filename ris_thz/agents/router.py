@@ -81,14 +81,11 @@ def check_router_config(cfg: RouterConfig) -> RouterConfig:
 
 
 def as_router_config(cfg) -> RouterConfig:
-    if isinstance(cfg, RouterConfig):
-        return check_router_config(cfg)
-    data = dict(cfg or {})
-    known = set(RouterConfig.__dataclass_fields__)
-    unknown = sorted(set(data) - known)
-    if unknown:
-        raise ValueError(f"network: unknown key(s) {unknown} for network=router; known: {sorted(known)}")
-    return check_router_config(RouterConfig(**data))
+    """``network`` (a RouterConfig or a mapping of its fields, e.g. a checkpoint's) as a checked RouterConfig;
+    unknown keys and wrong types are refused by the project's one converter (:func:`ris_thz.schema.from_mapping`)."""
+    from ..schema import from_mapping
+
+    return check_router_config(from_mapping(RouterConfig, cfg or {}, prefix="network"))
 
 
 POWER_ITERATIONS = 8  # per link; the LoS-dominated links are close to rank one (sigma_2 / sigma_1 small)
