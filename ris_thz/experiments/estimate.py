@@ -132,12 +132,6 @@ def _setting(cfg: DictConfig) -> dict:
     return out
 
 
-def _wideband(tc) -> bool:
-    """Whether the run is wideband (S > 1 subcarriers): its summary has no AO polish of the policy's action
-    (:func:`ris_thz.training.run.evaluate_run` scores band rates beside the wideband schemes instead)."""
-    return int(tc.scenario.get("subcarriers", 1) or 1) > 1
-
-
 def _text(d: dict) -> str:
     return " ".join(f"{k}={v}" for k, v in d.items())
 
@@ -239,7 +233,7 @@ def policy_work(tcfg: DictConfig, pcfg: DictConfig, n: int, d_train: float, eval
             Work("policy_eval", f"single action, {_text(setting)}", key + "#eval", calls=1 + eval_calls,
                  units=n * (1 + eval_calls), unit="channel", batch=n, measure=lambda: cost()["eval"])]
     iters = int(tc.budget.eval_polish_iters)
-    if iters > 0 and setting["I"] > 0 and not _wideband(tc):
+    if iters > 0 and setting["I"] > 0 and "S" not in setting:  # a wideband run (S > 1) polishes nothing
         rows.append(Work("polish", f"{tc.budget.eval_polish_solver} x{iters} from policy + random start, "
                          f"{_text(setting)}", key + "#polish", calls=1, units=n, unit="channel", batch=n,
                          measure=lambda: cost()["polish"]))
@@ -282,7 +276,7 @@ def online_work(pcfg: DictConfig, n: int, *, runs: int, distance: float | None, 
                          key + "#rs", calls=runs, units=runs * steps * n, unit="channel-try", batch=n,
                          measure=lambda: cost()["rs"]))
         iters = int(tc.budget.eval_polish_iters)
-        if iters > 0 and not _wideband(tc):
+        if iters > 0 and "S" not in setting:  # a wideband run (S > 1) polishes nothing
             rows.append(Work("polish", f"{tc.budget.eval_polish_solver} x{iters} from policy + random start",
                              key + "#polish", calls=runs, units=runs * n, unit="channel", batch=n,
                              measure=lambda: cost()["polish"]))
